@@ -1,0 +1,44 @@
+"""torchfabrics: batched, differentiable geometric fabrics (Ratliff, Van Wyk et al., 2020) in PyTorch."""
+
+from .energy import DiagonalRiemannian, Energy, Euclidean, Finsler, Isotropic, Lagrangian, Riemannian
+from .fabric import Damping, Fabric, FabricInfo, Forcing, Leaf, SpeedControl
+from .geometry import Flat, Generator, Geometry, LagrangianGeometry, PotentialGeometry
+from .integrate import INTEGRATORS, rollout, step
+from .maps import Compose, Function, Identity, TaskMap, autograd_jacobians
+from .potential import FunctionPotential, Potential
+from .spec import Spec, energy_alpha
+
+__version__ = "0.1.0"
+
+__all__ = [
+    "INTEGRATORS",
+    "Compose",
+    "Damping",
+    "DiagonalRiemannian",
+    "Energy",
+    "Euclidean",
+    "Fabric",
+    "FabricInfo",
+    "Finsler",
+    "Flat",
+    "Forcing",
+    "Function",
+    "FunctionPotential",
+    "Generator",
+    "Geometry",
+    "Identity",
+    "Isotropic",
+    "Lagrangian",
+    "LagrangianGeometry",
+    "Leaf",
+    "Potential",
+    "PotentialGeometry",
+    "Riemannian",
+    "Spec",
+    "SpeedControl",
+    "TaskMap",
+    "autograd_jacobians",
+    "energy_alpha",
+    "rollout",
+    "step",
+]

@@ -1,0 +1,144 @@
+"""Goal reaching: the goal offset task space, the acceleration-based attractor potential and its
+priority metric (Sec. 9.3, eq. 123-125), and the attractor geometry (eq. 153-156)."""
+
+from __future__ import annotations
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from .._checks import check_positive, check_tensor
+from ..energy import Isotropic
+from ..fabric import Forcing, Leaf
+from ..geometry import PotentialGeometry
+from ..maps import Jacobians, TaskMap
+from ..ops import norm, sq_norm, tanh_switch
+from ..potential import Potential
+
+_NODES, _WEIGHTS = np.polynomial.legendre.leggauss(64)  # Gauss-Legendre on [-1, 1]
+
+
+class GoalOffset(TaskMap):
+    """x = y - goal (eq. 123) with y (B, d) the task-space point and the input ``goal`` (B, d).
+
+    For an end-effector goal compose with a forward-kinematics map: ``GoalOffset() @ ee_map``.
+    ``name`` renames the input (two goals in one fabric need two names).
+    """
+
+    def __init__(self, name: str = "goal"):
+        super().__init__()
+        self.inputs = (name,)
+
+    def forward(self, y: Tensor, **inputs: Tensor) -> Tensor:
+        goal = check_tensor(inputs[self.inputs[0]], self.inputs[0], tuple(y.shape), like=y)
+        return y - goal
+
+    def jacobians(self, y: Tensor, yd: Tensor, **inputs: Tensor) -> Jacobians:
+        B, d = y.shape
+        eye = torch.eye(d, dtype=y.dtype, device=y.device).expand(B, d, d)
+        return self(y, **inputs), eye, torch.zeros_like(y)
+
+
+class RBFWeight(Potential):
+    """w(x) = (m_hi - m_lo) exp(-(a_m |x|)^2) + m_lo (eq. 125), analytic gradient."""
+
+    def __init__(self, m_hi: float = 2.0, m_lo: float = 0.3, a_m: float = 0.75):
+        super().__init__()
+        self.m_hi, self.m_lo = check_positive(m_hi, "m_hi"), check_positive(m_lo, "m_lo", allow_zero=True)
+        self.a_m = check_positive(a_m, "a_m")
+
+    def radial(self, s: Tensor) -> Tensor:
+        """w as a function of the radius s = |x|."""
+        return (self.m_hi - self.m_lo) * torch.exp(-((self.a_m * s) ** 2)) + self.m_lo
+
+    def forward(self, x: Tensor) -> Tensor:
+        return (self.m_hi - self.m_lo) * torch.exp(-(self.a_m**2) * sq_norm(x)) + self.m_lo
+
+    def gradient(self, x: Tensor) -> Tensor:
+        e = (self.m_hi - self.m_lo) * torch.exp(-(self.a_m**2) * sq_norm(x, keepdim=True))
+        return -2 * self.a_m**2 * e * x
+
+
+class SwitchWeight(Potential):
+    """w(x) = m_lo + (m_hi - m_lo) * 0.5 (tanh(-rate (|x| - radius)) + 1) (eq. 155-156)."""
+
+    def __init__(self, m_hi: float = 1.0, m_lo: float = 0.0, rate: float = 25.0, radius: float = 5.0):
+        super().__init__()
+        self.m_hi, self.m_lo = check_positive(m_hi, "m_hi"), check_positive(m_lo, "m_lo", allow_zero=True)
+        self.rate, self.radius = check_positive(rate, "rate"), check_positive(radius, "radius")
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.m_lo + (self.m_hi - self.m_lo) * tanh_switch(norm(x), self.rate, self.radius)
+
+
+class AttractorPotential(Potential):
+    """The acceleration-based attractor (Sec. 9.3): d psi = w(|x|) d psi_1(x) (eq. 113-114), with
+
+    psi_1 = k (|x| + log(1 + exp(-2 a |x|)) / a)  (eq. 124), so d psi_1 = k tanh(a |x|) x / |x|,
+    and the priority weight w of eq. 125 (``RBFWeight``).
+
+    Radial, so psi(x) = int_0^|x| w(s) k tanh(a s) ds is a true potential (eq. 115-117); its value is
+    computed by 64-point Gauss-Legendre quadrature. |d psi| <= k max(m_hi, m_lo): a finite potential
+    (Def. 4.3). Paper Sec. 10.3.1: k = 5, a = 10, m_hi = 2, m_lo = 0.3, a_m = 0.75.
+    """
+
+    def __init__(self, k: float = 5.0, a: float = 10.0, m_hi: float = 2.0, m_lo: float = 0.3, a_m: float = 0.75):
+        super().__init__()
+        self.k, self.a = check_positive(k, "k"), check_positive(a, "a")
+        self.weight = RBFWeight(m_hi, m_lo, a_m)
+
+    def _radial(self, s: Tensor) -> Tensor:
+        """d psi / d|x| at radius s."""
+        return self.weight.radial(s) * self.k * torch.tanh(self.a * s)
+
+    def forward(self, x: Tensor) -> Tensor:
+        s = norm(x)  # (B,)
+        nodes = torch.as_tensor(_NODES, dtype=x.dtype, device=x.device)
+        weights = torch.as_tensor(_WEIGHTS, dtype=x.dtype, device=x.device)
+        t = 0.5 * s[:, None] * (nodes + 1)  # (B, 64) nodes on [0, s]
+        return 0.5 * s * (self._radial(t) * weights).sum(-1)
+
+    def gradient(self, x: Tensor) -> Tensor:
+        s = norm(x, keepdim=True)
+        unit = x / torch.where(s > 0, s, torch.ones_like(s))
+        return self._radial(s) * unit
+
+
+def attractor(
+    map: TaskMap,
+    k: float = 5.0,
+    a: float = 10.0,
+    m_hi: float = 2.0,
+    m_lo: float = 0.3,
+    a_m: float = 0.75,
+) -> tuple[Leaf, Forcing]:
+    """The attractor's metric leaf (Le = 1/2 w |xd|^2) and its forcing term on ``map``, sharing it.
+
+    Add the leaf to the fabric's leaves and the forcing to its forcing: Sec. 9.3 adds the attractor's
+    energy to the system energy. Defaults: paper Sec. 10.3.1.
+    """
+    potential = AttractorPotential(k, a, m_hi, m_lo, a_m)
+    return Leaf(map, Isotropic(potential.weight)), Forcing(map, potential)
+
+
+class AttractorGeometry(Leaf):
+    """The attractor geometry (eq. 153-156): h2 = gain |xd|^2 d psi_1(x) on the goal offset ``map``,
+    priority Le = 1/2 w(x) |xd|^2 with the switched weight of eq. 155-156 (``SwitchWeight``).
+
+    Paper Sec. 10.3.6: gain = 7, m_hi = 1, m_lo = 0, rate = 25, radius = 5, psi_1 with k = 1, a = 1.
+    """
+
+    def __init__(
+        self,
+        map: TaskMap,
+        gain: float = 7.0,
+        m_hi: float = 1.0,
+        m_lo: float = 0.0,
+        rate: float = 25.0,
+        radius: float = 5.0,
+        k: float = 1.0,
+        a: float = 1.0,
+    ):
+        psi1 = AttractorPotential(k=k, a=a, m_hi=1.0, m_lo=1.0)  # w = 1: the plain psi_1 of eq. 124
+        energy = Isotropic(SwitchWeight(m_hi, m_lo, rate, radius))
+        super().__init__(map, energy, PotentialGeometry(psi1, check_positive(gain, "gain")))

@@ -1,0 +1,51 @@
+"""Coordinate (joint) limit avoidance: 2n margins as one barrier leaf group (eq. 130-135)."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from .._checks import check_tensor
+from ..maps import Jacobians, TaskMap
+from .barrier import BarrierLeaf
+
+
+class LimitMargins(TaskMap):
+    """x = [upper - q, q - lower] (B, 2n) (eq. 130-131); raises if q is not strictly inside the limits."""
+
+    def __init__(self, lower, upper):
+        super().__init__()
+        lower = torch.as_tensor(lower, dtype=torch.float64).flatten()
+        upper = torch.as_tensor(upper, dtype=torch.float64).flatten()
+        if lower.shape != upper.shape or lower.numel() == 0:
+            raise ValueError(
+                f"lower and upper must be non-empty with equal shapes; got {tuple(lower.shape)}, {tuple(upper.shape)}"
+            )
+        if not bool(torch.isfinite(lower).all() and torch.isfinite(upper).all()):
+            raise ValueError("lower and upper limits must be finite")
+        if not bool((lower < upper).all()):
+            bad = torch.nonzero(lower >= upper).flatten().tolist()
+            raise ValueError(f"limits need lower < upper for every coordinate; violated at {bad}")
+        self.register_buffer("lower", lower)
+        self.register_buffer("upper", upper)
+        sign = torch.cat([-torch.eye(lower.numel()), torch.eye(lower.numel())]).double()
+        self.register_buffer("sign", sign)  # (2n, n): J
+
+    def forward(self, q: Tensor) -> Tensor:
+        x = torch.cat([self.upper.to(q) - q, q - self.lower.to(q)], -1)
+        if not bool((x > 0).all()):
+            bad = torch.nonzero((x <= 0).any(-1)).flatten()[:8].tolist()
+            raise ValueError(f"q is outside the limits [lower, upper] at batch entries {bad}")
+        return x
+
+    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
+        check_tensor(q, "q", ("B", self.lower.numel()), finite=False)
+        J = self.sign.to(q).expand(q.shape[0], *self.sign.shape)
+        return self(q), J, torch.zeros(q.shape[0], J.shape[1], dtype=q.dtype, device=q.device)
+
+
+class JointLimits(BarrierLeaf):
+    """Limit avoidance for every coordinate (paper Sec. 10.3.3 defaults: lam = 0.25, eq. 133 barrier)."""
+
+    def __init__(self, lower, upper, **barrier):
+        super().__init__(LimitMargins(lower, upper), **barrier)

@@ -1,0 +1,112 @@
+"""Task maps x = phi(q) and transform trees.
+
+A ``TaskMap`` implements ``forward(q, **inputs) -> x``; its Jacobian J = d phi / dq and curvature
+term Jdot qd = d^2 phi[qd, qd] come from forward-mode autograd, unless the map overrides
+``jacobians`` with an analytic version (which the tests check against ``autograd_jacobians``).
+Maps compose (``Compose``, ``outer @ inner``) into transform trees; a shared map instance is
+evaluated once per fabric call.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor, nn
+from torch.func import jvp
+
+from .spec import mv
+
+Jacobians = tuple[Tensor, Tensor, Tensor]  # x (B, m), J (B, m, n), Jdqd (B, m)
+
+
+def autograd_jacobians(phi, q: Tensor, qd: Tensor) -> Jacobians:
+    """x = phi(q), J = d phi/dq and Jdot qd = d^2 phi[qd, qd] by forward-mode AD. q, qd (B, n).
+
+    ``phi`` maps (B, n) -> (B, m) row by row. Note: ``torch.linalg.vector_norm``/``Tensor.norm``
+    break reverse-mode through nested jvp in torch 2.13; write norms as ``sqrt(sum(x**2))``
+    (``torchfabrics.ops.norm``).
+    """
+    x = phi(q)
+    _, Jdqd = jvp(lambda q_: jvp(phi, (q_,), (qd,))[1], (q,), (qd,))
+    eye = torch.eye(q.shape[-1], dtype=q.dtype, device=q.device)
+    J = torch.stack([jvp(phi, (q,), (e.expand_as(q),))[1] for e in eye], -1)  # (B, m, n)
+    return x, J, Jdqd
+
+
+class TaskMap(nn.Module):
+    """A differentiable map x = phi(q): (B, n) -> (B, m).
+
+    Subclasses set ``dim`` (m, the task-space dimension, or None when it depends on the inputs),
+    ``inputs`` (names of per-call inputs the map needs, e.g. ``("goal",)``) and implement ``forward``.
+    """
+
+    inputs: tuple[str, ...] = ()
+
+    def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
+        raise NotImplementedError
+
+    def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
+        """(x, J, Jdot qd) at the state (q, qd); the default is forward-mode autograd."""
+        return autograd_jacobians(lambda q_: self(q_, **inputs), q, qd)
+
+    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
+        """``jacobians`` with this map's inputs picked from ``inputs``, memoised per call in ``cache``."""
+        if cache is not None and id(self) in cache:
+            return cache[id(self)]
+        out = self.jacobians(q, qd, **{k: inputs[k] for k in self.inputs})
+        if cache is not None:
+            cache[id(self)] = out
+        return out
+
+    def __matmul__(self, inner: TaskMap) -> Compose:
+        """``outer @ inner`` is the composition x = outer(inner(q))."""
+        return Compose(self, inner)
+
+
+class Identity(TaskMap):
+    """x = q."""
+
+    def forward(self, q: Tensor) -> Tensor:
+        return q
+
+    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
+        B, n = q.shape
+        eye = torch.eye(n, dtype=q.dtype, device=q.device).expand(B, n, n)
+        return q, eye, torch.zeros_like(q)
+
+
+class Compose(TaskMap):
+    """x = outer(inner(q)): J = Jo Ji, Jdot qd = Jo (Ji_dot qd) + Jo_dot (Ji qd) (chain rule)."""
+
+    def __init__(self, outer: TaskMap, inner: TaskMap):
+        super().__init__()
+        self.outer, self.inner = outer, inner
+        self.inputs = tuple(dict.fromkeys(outer.inputs + inner.inputs))
+
+    def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
+        pick = lambda m: {k: inputs[k] for k in m.inputs}  # noqa: E731
+        return self.outer(self.inner(q, **pick(self.inner)), **pick(self.outer))
+
+    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
+        if cache is not None and id(self) in cache:
+            return cache[id(self)]
+        y, Ji, Jidqd = self.inner.evaluate(q, qd, inputs, cache)
+        yd = mv(Ji, qd)
+        x, Jo, Jodyd = self.outer.evaluate(y, yd, inputs, None)
+        out = (x, Jo @ Ji, mv(Jo, Jidqd) + Jodyd)
+        if cache is not None:
+            cache[id(self)] = out
+        return out
+
+    def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
+        return self.evaluate(q, qd, inputs)
+
+
+class Function(TaskMap):
+    """A task map from a plain function ``fn(q) -> x`` (batched rows); Jacobians by autograd."""
+
+    def __init__(self, fn):
+        super().__init__()
+        self.fn = fn
+
+    def forward(self, q: Tensor) -> Tensor:
+        return self.fn(q)

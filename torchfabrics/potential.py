@@ -1,0 +1,40 @@
+"""Potentials psi(x) that force a fabric (eq. 8): M xdd + f = -d_x psi."""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+
+import torch
+from torch import Tensor, nn
+from torch.func import jvp, vjp
+
+
+class Potential(nn.Module):
+    """psi(x): (B, m) -> (B,); ``gradient`` by autograd unless a subclass gives it analytically.
+
+    An ``elementwise`` potential is a sum of 1-D potentials and returns the (B, m) terms.
+    A *finite* potential (bounded gradient, Def. 4.3) keeps the fabric's guarantees.
+    """
+
+    elementwise: bool = False
+
+    def forward(self, x: Tensor) -> Tensor:
+        raise NotImplementedError
+
+    def gradient(self, x: Tensor) -> Tensor:
+        """d psi / dx, (B, m)."""
+        if self.elementwise:
+            return jvp(self.forward, (x,), (torch.ones_like(x),))[1]
+        value, pull = vjp(self.forward, x)
+        return pull(torch.ones_like(value))[0]
+
+
+class FunctionPotential(Potential):
+    """A potential from a user function ``fn(x)``: (B, m) -> (B,) (or (B, m) when elementwise)."""
+
+    def __init__(self, fn: Callable[[Tensor], Tensor], elementwise: bool = False):
+        super().__init__()
+        self.fn, self.elementwise = fn, elementwise
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.fn(x)

@@ -1,0 +1,83 @@
+"""Planar n-link arms (Sec. 10.4-10.5) with analytic forward kinematics, Jacobians and curvature."""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+from .._checks import check_tensor
+from ..maps import Jacobians, TaskMap
+
+
+class PlanarPoints(TaskMap):
+    """Points on a planar arm: x (B, 2P), point p at distance ``offsets[p]`` along link ``links[p]``.
+
+    With theta_i = q_1 + ... + q_i and e_i = (cos theta_i, sin theta_i), a point is sum_i c_pi e_i
+    with c_pi = l_i (i < link), offset (i = link), 0 (i > link). Analytic J and Jdot qd.
+    """
+
+    def __init__(self, lengths, links, offsets, base=(0.0, 0.0)):
+        super().__init__()
+        lengths = torch.as_tensor(lengths, dtype=torch.float64).flatten()
+        links = torch.as_tensor(links, dtype=torch.long).flatten()
+        offsets = torch.as_tensor(offsets, dtype=torch.float64).flatten()
+        n = lengths.numel()
+        if links.shape != offsets.shape or not bool(((links >= 0) & (links < n)).all()):
+            raise ValueError(f"links must be indices in [0, {n}) with one offset each")
+        idx = torch.arange(n)
+        coef = torch.where(idx < links[:, None], lengths, torch.zeros(()).double())
+        coef = torch.where(idx == links[:, None], offsets[:, None], coef)  # (P, n)
+        self.register_buffer("coef", coef)
+        self.register_buffer("base", torch.as_tensor(base, dtype=torch.float64).reshape(2))
+        self.n = n
+
+    def forward(self, q: Tensor) -> Tensor:
+        return self.jacobians(q, torch.zeros_like(q))[0]
+
+    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
+        check_tensor(q, "q", ("B", self.n), finite=False)
+        B = q.shape[0]
+        theta, thetad = q.cumsum(-1), qd.cumsum(-1)  # (B, n)
+        c, s = theta.cos(), theta.sin()
+        coef = self.coef.to(q)  # (P, n)
+        e = torch.stack([c, s], -1)  # (B, n, 2)
+        eperp = torch.stack([-s, c], -1)
+        x = torch.einsum("pi,bid->bpd", coef, e) + self.base.to(q)
+        # d point / d q_k = sum_{i >= k} c_pi e_i^perp
+        tail = torch.einsum("pi,bid->bpid", coef, eperp).flip(2).cumsum(2).flip(2)  # (B, P, n, 2)
+        J = tail.permute(0, 1, 3, 2).reshape(B, -1, self.n)  # (B, 2P, n)
+        Jdqd = -torch.einsum("pi,bid,bi->bpd", coef, e, thetad * thetad)
+        return x.reshape(B, -1), J, Jdqd.reshape(B, -1)
+
+
+class PlanarArm:
+    """An n-link planar arm: link ``lengths`` (n,), joint limits ``lower``/``upper`` (n,), base point.
+
+    Paper Sec. 10.4 uses a 3-link arm.
+    """
+
+    def __init__(self, lengths=(1.0, 1.0, 1.0), lower=None, upper=None, base=(0.0, 0.0)):
+        self.lengths = torch.as_tensor(lengths, dtype=torch.float64).flatten()
+        if self.lengths.numel() == 0 or not bool((self.lengths > 0).all()):
+            raise ValueError(f"lengths must be positive; got {self.lengths.tolist()}")
+        self.n = self.lengths.numel()
+        full = torch.full((self.n,), torch.pi, dtype=torch.float64)
+        self.lower = -full if lower is None else torch.as_tensor(lower, dtype=torch.float64).flatten()
+        self.upper = full if upper is None else torch.as_tensor(upper, dtype=torch.float64).flatten()
+        if self.lower.shape != (self.n,) or self.upper.shape != (self.n,) or not bool((self.lower < self.upper).all()):
+            raise ValueError(f"lower and upper must have shape ({self.n},) with lower < upper")
+        self.base = tuple(float(b) for b in base)
+
+    def points(self, links, offsets) -> PlanarPoints:
+        """A map to points at ``offsets`` along ``links`` (B, 2P)."""
+        return PlanarPoints(self.lengths, links, offsets, self.base)
+
+    def end_effector(self) -> PlanarPoints:
+        """The tip of the last link (B, 2)."""
+        return self.points([self.n - 1], [float(self.lengths[-1])])
+
+    def link_points(self, per_link: int = 2) -> PlanarPoints:
+        """``per_link`` evenly spaced points on each link, tips included (B, 2 n per_link)."""
+        links = [i for i in range(self.n) for _ in range(per_link)]
+        offsets = [float(self.lengths[i]) * (k + 1) / per_link for i in range(self.n) for k in range(per_link)]
+        return self.points(links, offsets)
