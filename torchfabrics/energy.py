@@ -6,7 +6,8 @@ x, xd are (B, m); M is (B, m, m), f (B, m), H (B,).
 
 An ``elementwise`` energy treats each of the m coordinates as its own 1-D leaf (a *leaf group*: all
 joint-limit margins, all sphere distances): its Lagrangian maps (B, m) -> (B, m) and its metric is
-diagonal, returned as the (B, m) diagonal.
+diagonal, returned as the (B, m) diagonal. ``Energy.terms`` (what the fabric calls) is ``forward`` except
+that energies with a diagonal metric (``Euclidean``, ``Isotropic``) also return just the diagonal.
 """
 
 from __future__ import annotations
@@ -15,7 +16,7 @@ from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
-from torch.func import grad, jacfwd, jvp, vjp, vmap
+from torch.func import grad, jacrev, vjp, vmap
 
 from .spec import mv
 
@@ -23,28 +24,33 @@ EnergyTerms = tuple[Tensor, Tensor, Tensor]  # M (B, m, m) or diag (B, m); f (B,
 
 
 def lagrangian_terms(L: Callable, x: Tensor, xd: Tensor) -> EnergyTerms:
-    """(M, f, H) of a Lagrangian ``L(x, xd)``: (m,), (m,) -> () applied per batch row, by autograd."""
+    """(M, f, H) of a Lagrangian ``L(x, xd)``: (m,), (m,) -> () applied per batch row, by autograd.
+
+    Reverse mode throughout (in torch 2.13 forward-mode AD of mixed dual/plain products is ~10x slower).
+    """
 
     def per_sample(x: Tensor, xd: Tensor):
-        p_of = grad(L, argnums=1)  # d L / d xd
-        M = jacfwd(p_of, argnums=1)(x, xd)  # (m, m)
-        p, dp = jvp(lambda x_: p_of(x_, xd), (x,), (xd,))  # dp = d_xd d_x L xd
-        return M, dp - grad(L, argnums=0)(x, xd), p @ xd - L(x, xd)
+        Jx, M = jacrev(grad(L, argnums=1), argnums=(0, 1))(x, xd)  # d p / dx, d p / dxd with p = d L / dxd
+        gx, p = grad(L, argnums=(0, 1))(x, xd)
+        return M, Jx @ xd - gx, p @ xd - L(x, xd)
 
     return vmap(per_sample)(x, xd)
 
 
 def elementwise_lagrangian_terms(L: Callable, x: Tensor, xd: Tensor) -> EnergyTerms:
-    """(diag M, f, H) of a sum of 1-D Lagrangians ``L(x, xd) -> (B, m)`` acting coordinate-wise."""
+    """(diag M, f, H) of a sum of 1-D Lagrangians ``L(x, xd) -> (B, m)`` acting coordinate-wise.
+
+    Each L_k depends on (x_k, xd_k) only, so a vjp with ones gives the diagonal derivatives.
+    """
     one = torch.ones_like(x)
 
     def p_of(x_: Tensor, v: Tensor) -> Tensor:  # d L_k / d xd_k
-        return jvp(lambda v_: L(x_, v_), (v,), (one,))[1]
+        return vjp(lambda v_: L(x_, v_), v)[1](one)[0]
 
-    p, M = jvp(lambda v: p_of(x, v), (xd,), (one,))
-    dp = jvp(lambda x_: p_of(x_, xd), (x,), (xd,))[1]
-    Lv, gx = jvp(lambda x_: L(x_, xd), (x,), (one,))
-    return M, dp - gx, (p * xd - Lv).sum(-1)
+    p, pull_v = vjp(lambda v: p_of(x, v), xd)
+    dp = vjp(lambda x_: p_of(x_, xd), x)[1](one)[0] * xd  # d_xd d_x L xd
+    Lv, pull_x = vjp(lambda x_: L(x_, xd), x)
+    return pull_v(one)[0], dp - pull_x(one)[0], (p * xd - Lv).sum(-1)
 
 
 class Energy(nn.Module):
@@ -60,6 +66,14 @@ class Energy(nn.Module):
         if self.elementwise:
             return elementwise_lagrangian_terms(self.lagrangian, x, xd)
         return lagrangian_terms(self.lagrangian, x, xd)
+
+    def terms(self, x: Tensor, xd: Tensor) -> EnergyTerms:
+        """``forward``'s (M, f, H), except that a diagonal metric may come as its (B, m) diagonal.
+
+        The fabric calls this (a diagonal metric is pulled back without matrix products); energies
+        whose metric is diagonal override it.
+        """
+        return self(x, xd)
 
 
 class Lagrangian(Energy):
@@ -88,7 +102,7 @@ class Finsler(Energy):
 
 
 class Riemannian(Energy):
-    """Le = 1/2 s xd^T G(x) xd with ``metric(x) -> G`` (..., m, m), fast path (one jvp + one vjp).
+    """Le = 1/2 s xd^T G(x) xd with ``metric(x) -> G`` (..., m, m), fast path (one vjp, m + 1 cotangents).
 
     ``switch(x, xd) -> s`` (...,) is an optional velocity switch that is piecewise constant in xd
     (e.g. eq. 135), so its xd-derivatives vanish almost everywhere.
@@ -103,10 +117,14 @@ class Riemannian(Energy):
         return 0.5 * s * (xd * mv(self.metric(x), xd)).sum(-1)
 
     def forward(self, x: Tensor, xd: Tensor) -> EnergyTerms:
-        G, Gdot = jvp(self.metric, (x,), (xd,))  # (B, m, m)
-        _, pull = vjp(self.metric, x)
-        (dquad,) = pull(xd.unsqueeze(-1) * xd.unsqueeze(-2))  # d_x (xd^T G xd), (B, m)
-        M, f, H = G, mv(Gdot, xd) - 0.5 * dquad, 0.5 * (xd * mv(G, xd)).sum(-1)
+        G, pull = vjp(self.metric, x)  # (B, m, m)
+        m = x.shape[-1]
+        rows = torch.eye(m, dtype=x.dtype, device=x.device).reshape(m, *(1,) * (x.ndim - 1), m, 1)
+        # cotangents xd xd^T and e_i xd^T (i = 1..m): d_x (xd^T G xd) and the Jacobian of G(x) xd, (m + 1, B, m, m)
+        cot = torch.cat([(xd.unsqueeze(-1) * xd.unsqueeze(-2)).unsqueeze(0), rows * xd.unsqueeze(-2).unsqueeze(0)])
+        (d,) = vmap(pull)(cot)  # (m + 1, B, m)
+        Gdot_xd = (d[1:] * xd).sum(-1).movedim(0, -1)  # (B, m): sum_k d (G xd)_i / d x_k xd_k
+        M, f, H = G, Gdot_xd - 0.5 * d[0], 0.5 * (xd * mv(G, xd)).sum(-1)
         if self.switch is None:
             return M, f, H
         s = self.switch(x, xd)
@@ -130,7 +148,8 @@ class DiagonalRiemannian(Energy):
         return 0.5 * s * self.metric(x) * xd * xd
 
     def forward(self, x: Tensor, xd: Tensor) -> EnergyTerms:
-        g, dg = jvp(self.metric, (x,), (torch.ones_like(x),))
+        g, pull = vjp(self.metric, x)
+        (dg,) = pull(torch.ones_like(g))  # g_k depends on x_k only: the diagonal derivative
         s = 1.0 if self.switch is None else self.switch(x, xd)
         return s * g, s * 0.5 * dg * xd * xd, (s * 0.5 * g * xd * xd).sum(-1)
 
@@ -146,9 +165,12 @@ class Euclidean(Energy):
         return 0.5 * self.scale * (xd * xd).sum(-1)
 
     def forward(self, x: Tensor, xd: Tensor) -> EnergyTerms:
-        B, m = xd.shape
-        M = self.scale * torch.eye(m, dtype=xd.dtype, device=xd.device).expand(B, m, m)
-        return M, torch.zeros_like(xd), 0.5 * self.scale * (xd * xd).sum(-1)
+        g, f, H = self.terms(x, xd)
+        return torch.diag_embed(g), f, H
+
+    def terms(self, x: Tensor, xd: Tensor) -> EnergyTerms:
+        """The diagonal scale (B, m), f = 0 (B, m) and H (B,)."""
+        return torch.full_like(xd, self.scale), torch.zeros_like(xd), 0.5 * self.scale * (xd * xd).sum(-1)
 
 
 class Isotropic(Energy):
@@ -165,8 +187,12 @@ class Isotropic(Energy):
         return 0.5 * self.weight(x) * (xd * xd).sum(-1)
 
     def forward(self, x: Tensor, xd: Tensor) -> EnergyTerms:
-        B, m = x.shape
+        g, f, H = self.terms(x, xd)
+        return torch.diag_embed(g), f, H
+
+    def terms(self, x: Tensor, xd: Tensor) -> EnergyTerms:
+        """The diagonal w (B, m), f (B, m) and H (B,)."""
         w, dw = self.weight(x).unsqueeze(-1), self.weight.gradient(x)  # (B, 1), (B, m)
         v2 = (xd * xd).sum(-1, keepdim=True)
-        M = w.unsqueeze(-1) * torch.eye(m, dtype=x.dtype, device=x.device)
-        return M, (dw * xd).sum(-1, keepdim=True) * xd - 0.5 * v2 * dw, 0.5 * (w * v2).squeeze(-1)
+        f = (dw * xd).sum(-1, keepdim=True) * xd - 0.5 * v2 * dw
+        return w.expand_as(xd), f, 0.5 * (w * v2).squeeze(-1)

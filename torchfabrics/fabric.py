@@ -29,7 +29,7 @@ from .geometry import Geometry
 from .maps import TaskMap
 from .ops import norm, tanh_switch
 from .potential import Potential
-from .spec import dot, energy_alpha, mv, safe_ratio, solve
+from .spec import dot, mv, safe_ratio, solve
 
 
 class Leaf(nn.Module):
@@ -40,18 +40,25 @@ class Leaf(nn.Module):
         super().__init__()
         self.map, self.energy, self.geometry = map, energy, geometry
 
-    def pulled(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, ...]:
-        """Root contributions M (B, n, n), f_h (B, n), f_e (B, n) and the energy He (B,)."""
+    def task_terms(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, ...]:
+        """J (B, m, n) and the task-space terms Me J (B, m, n), Me (h2 + Jdot qd) (B, m),
+        fe + Me Jdot qd (B, m) and He (B,); J^T of the first three are the root M, f_h, f_e (eq. 4, 7)."""
         x, J, Jdqd = self.map.evaluate(q, qd, inputs, cache)  # (B, m), (B, m, n), (B, m)
         xd = mv(J, qd)
-        Me, fe, He = self.energy(x, xd)
-        h2 = 0.0 if self.geometry is None else self.geometry(x, xd)
-        if self.energy.elementwise:  # Me is the (B, m) diagonal
-            MJ, fh, fe = Me.unsqueeze(-1) * J, Me * (h2 + Jdqd), fe + Me * Jdqd
+        Me, fe, He = self.energy.terms(x, xd)
+        h2 = None if self.geometry is None else self.geometry(x, xd)
+        if Me.ndim == xd.ndim:  # a diagonal metric, (B, m)
+            MJ, Mk = Me.unsqueeze(-1) * J, Me * Jdqd
+            Mh = Mk if h2 is None else Me * h2 + Mk
         else:
-            MJ, fh, fe = Me @ J, mv(Me, h2 + Jdqd), fe + mv(Me, Jdqd)
-        f = J.mT @ torch.stack((fh, fe), -1)  # (B, n, 2)
-        return J.mT @ MJ, f[..., 0], f[..., 1], He
+            MJ, Mk = Me @ J, mv(Me, Jdqd)
+            Mh = Mk if h2 is None else mv(Me, h2) + Mk
+        return J, MJ, Mh, fe + Mk, He
+
+    def pulled(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, ...]:
+        """Root contributions M (B, n, n), f_h (B, n), f_e (B, n) and the energy He (B,)."""
+        J, MJ, fh, fe, He = self.task_terms(q, qd, inputs, cache)
+        return J.mT @ MJ, mv(J.mT, fh), mv(J.mT, fe), He
 
 
 class Forcing(nn.Module):
@@ -61,14 +68,19 @@ class Forcing(nn.Module):
         super().__init__()
         self.map, self.potential = map, potential
 
-    def pulled(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
-        """d_q psi (B, n) and, if ``value``, psi (B,) (else None)."""
+    def task_terms(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
+        """J (B, m, n), d_x psi (B, m) and, if ``value``, psi (B,) (else None)."""
         x, J, _ = self.map.evaluate(q, qd, inputs, cache)
         psi = None
         if value:
             psi = self.potential(x)
             psi = psi.sum(-1) if self.potential.elementwise else psi
-        return mv(J.mT, self.potential.gradient(x)), psi
+        return J, self.potential.gradient(x), psi
+
+    def pulled(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
+        """d_q psi (B, n) and, if ``value``, psi (B,) (else None)."""
+        J, g, psi = self.task_terms(q, qd, inputs, cache, value)
+        return mv(J.mT, g), psi
 
 
 class Damping(nn.Module):
@@ -115,8 +127,11 @@ class SpeedControl(nn.Module):
         self.rate, self.shift = check_positive(rate, "rate"), float(shift)
 
     def eta(self, qd: Tensor) -> Tensor:
-        """(B,) in [0, 1]."""
-        lex = 0.5 * dot(qd, qd)
+        """(B,) in [0, 1] at the velocities qd (B, n)."""
+        return self.switch(0.5 * dot(qd, qd))
+
+    def switch(self, lex: Tensor) -> Tensor:
+        """eta (B,) from the execution energy Lex (B,) (eq. 127)."""
         return 0.5 * (torch.tanh(-self.rate * (lex - 0.5 * self.speed**2) - self.shift) + 1.0)
 
 
@@ -168,43 +183,57 @@ class Fabric(nn.Module):
         self.damping, self.speed = damping, speed
         names = [m.map.inputs for m in [*leaves, *forcing]] + [() if damping is None else damping.inputs]
         self.inputs = tuple(sorted({k for ks in names for k in ks}))
+        self._input_set = frozenset(self.inputs)
 
     def forward(self, q: Tensor, qd: Tensor, return_info: bool = False, **inputs: Tensor):
         q, qd = check_state(q, qd)
-        check_inputs(inputs, set(self.inputs), "Fabric")
+        check_inputs(inputs, self._input_set, "Fabric")
         cache: dict = {}
-        M, fh, fe, He = self._pull_leaves(q, qd, inputs, cache)
-        force, psi = torch.zeros_like(q), torch.zeros_like(q[:, 0])
-        for term in self.forcing:
-            g, p = term.pulled(q, qd, inputs, cache, value=return_info)
-            force = force + g
-            psi = psi + p if return_info else psi
-        sol = solve(M, torch.stack((fh, force), -1))  # (B, n, 2)
-        h, a_psi = sol[..., 0], -sol[..., 0] - sol[..., 1]
-        alpha_le = energy_alpha(M, fe, qd, -h)
-        eta = None
+        M, fh, fe, He = self._pull_leaves(q, qd, inputs, cache, return_info)
+        force, psi = self._pull_forcing(q, qd, inputs, cache, return_info)
+        sol = solve(M, torch.cat([fh, force.unsqueeze(-1)], -1))  # (B, n, 2): h, M^-1 d_q psi
+        h, accel = sol[..., 0], -sol[..., 0] - sol[..., 1]
+        # qd . [M qd, f_h, f_e, h, M^-1 d_q psi, qd] in one product, (B, 6)
+        column = qd.unsqueeze(-1)  # (B, n, 1)
+        dots = (column.mT @ torch.cat([M @ column, fh, fe, sol, column], -1)).squeeze(-2)
+        qMq, q_fh, q_fe, q_h, q_s, qq = dots.unbind(-1)
+        alpha_le = safe_ratio(q_fh - q_fe, qMq)  # eq. 41 with M h = f_h
+        eta, beta = None, torch.zeros_like(alpha_le)
         if self.speed is None:
             alpha_ex = alpha_le
-        else:  # Euclidean execution energy: alpha = -qd^T a / qd^T qd (eq. 106)
-            eta, qd2 = self.speed.eta(qd), dot(qd, qd)
-            alpha0, alpha_psi = -safe_ratio(dot(qd, -h), qd2), -safe_ratio(dot(qd, a_psi), qd2)
-            alpha_ex = eta * alpha0 + (1 - eta) * alpha_psi
-        beta = torch.relu(alpha_ex - alpha_le)
+        else:  # Euclidean execution energy (eq. 106): alpha_ex = -qd . (eta (-h) + (1 - eta) accel) / |qd|^2
+            eta = self.speed.switch(0.5 * qq)
+            alpha_ex = safe_ratio(q_h + (1 - eta) * q_s, qq)
+            beta = torch.relu(alpha_ex - alpha_le)
         if self.damping is not None:
             beta = beta + self.damping(q, qd, inputs, cache)
-        qdd = a_psi + (alpha_ex - beta).unsqueeze(-1) * qd
+        qdd = accel + (alpha_ex - beta).unsqueeze(-1) * qd
         if not return_info:
             return qdd
-        return qdd, FabricInfo(M, h, force, a_psi, He, psi, alpha_le, alpha_ex, beta, eta)
+        return qdd, FabricInfo(M, h, force, accel, He, psi, alpha_le, alpha_ex, beta, eta)
 
     def geometry(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Tensor:
         """The unenergized, unforced root geometry's acceleration -h (B, n) (Prop. 6.2)."""
         q, qd = check_state(q, qd)
-        check_inputs(inputs, set(self.inputs), "Fabric.geometry")
-        M, fh, _, _ = self._pull_leaves(q, qd, inputs, {})
-        return -solve(M, fh)
+        check_inputs(inputs, self._input_set, "Fabric.geometry")
+        M, fh, _, _ = self._pull_leaves(q, qd, inputs, {}, False)
+        return -solve(M, fh[..., 0])
 
-    def _pull_leaves(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, ...]:
-        """Sums of the leaves' root contributions: M, f_h, f_e, He (see ``Leaf.pulled``)."""
-        terms = [leaf.pulled(q, qd, inputs, cache) for leaf in self.leaves]
-        return tuple(sum(t) for t in zip(*terms, strict=True))
+    def _pull_leaves(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, energy: bool) -> tuple:
+        """The root metric M (B, n, n), f_h and f_e as columns (B, n, 1) and, if ``energy``, He (B,) (else None).
+
+        The leaves' task-space terms are stacked row-wise and pulled back with one product each.
+        """
+        terms = [leaf.task_terms(q, qd, inputs, cache) for leaf in self.leaves]
+        J, MJ, fh, fe = (torch.cat(rows, 1) for rows in zip(*(t[:4] for t in terms), strict=True))
+        Jt = J.mT  # (B, n, R)
+        He = torch.stack([t[4] for t in terms], -1).sum(-1) if energy else None
+        return Jt @ MJ, Jt @ fh.unsqueeze(-1), Jt @ fe.unsqueeze(-1), He
+
+    def _pull_forcing(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
+        """d_q psi (B, n) = sum J^T d_x psi and, if ``value``, psi (B,) (else None)."""
+        if not self.forcing:
+            return torch.zeros_like(q), torch.zeros_like(q[:, 0]) if value else None
+        Js, gs, psis = zip(*(term.task_terms(q, qd, inputs, cache, value) for term in self.forcing), strict=True)
+        force = mv(torch.cat(Js, 1).mT, torch.cat(gs, 1))
+        return force, torch.stack(psis, -1).sum(-1) if value else None

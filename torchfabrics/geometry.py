@@ -68,5 +68,5 @@ class LagrangianGeometry(Geometry):
         self.energy = energy
 
     def forward(self, x: Tensor, xd: Tensor) -> Tensor:
-        M, f, _ = self.energy(x, xd)
-        return f / M if self.energy.elementwise else solve(M, f)
+        M, f, _ = self.energy.terms(x, xd)
+        return f / M if M.ndim == f.ndim else solve(M, f)  # a diagonal metric comes as its (B, m) diagonal

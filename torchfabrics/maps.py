@@ -11,7 +11,7 @@ from __future__ import annotations
 
 import torch
 from torch import Tensor, nn
-from torch.func import jvp
+from torch.func import jvp, vmap
 
 from .spec import mv
 
@@ -27,9 +27,10 @@ def autograd_jacobians(phi, q: Tensor, qd: Tensor) -> Jacobians:
     """
     x = phi(q)
     _, Jdqd = jvp(lambda q_: jvp(phi, (q_,), (qd,))[1], (q,), (qd,))
-    eye = torch.eye(q.shape[-1], dtype=q.dtype, device=q.device)
-    J = torch.stack([jvp(phi, (q,), (e.expand_as(q),))[1] for e in eye], -1)  # (B, m, n)
-    return x, J, Jdqd
+    B, n = q.shape
+    basis = torch.eye(n, dtype=q.dtype, device=q.device).unsqueeze(1).expand(n, B, n)  # e_j for every row
+    J = vmap(lambda e: jvp(phi, (q,), (e,))[1])(basis)  # (n, B, m): one batched jvp for all n columns
+    return x, J.permute(1, 2, 0), Jdqd
 
 
 class TaskMap(nn.Module):

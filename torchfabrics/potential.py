@@ -6,7 +6,7 @@ from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
-from torch.func import jvp, vjp
+from torch.func import vjp
 
 
 class Potential(nn.Module):
@@ -22,9 +22,7 @@ class Potential(nn.Module):
         raise NotImplementedError
 
     def gradient(self, x: Tensor) -> Tensor:
-        """d psi / dx, (B, m)."""
-        if self.elementwise:
-            return jvp(self.forward, (x,), (torch.ones_like(x),))[1]
+        """d psi / dx, (B, m) (one vjp; for elementwise potentials the terms psi_k depend on x_k only)."""
         value, pull = vjp(self.forward, x)
         return pull(torch.ones_like(value))[0]
 

@@ -26,13 +26,20 @@ def solve(M: Tensor, rhs: Tensor) -> Tensor:
     """Solve M x = rhs for (B, n, n) metrics and (B, n) or (B, n, k) right-hand sides.
 
     A singular metric raises ``ValueError`` naming the batch entries: a fabric needs a positive definite
-    root metric, which a base inertia leaf guarantees (paper Sec. 10.3.2).
+    root metric, which a base inertia leaf guarantees (paper Sec. 10.3.2). Non-finite inputs (a diverged
+    state) raise ``ValueError`` saying so.
     """
     vec = rhs.ndim == M.ndim - 1
     x, info = torch.linalg.solve_ex(M, rhs.unsqueeze(-1) if vec else rhs)
-    bad = (info != 0) | ~torch.isfinite(x).flatten(1).all(-1)
-    if bool(bad.any()):
-        idx = torch.nonzero(bad).flatten()[:8].tolist()
+    if not bool(torch.isfinite(x).all()) or bool(info.any()):
+        given = torch.isfinite(M).flatten(1).all(-1) & torch.isfinite(rhs).flatten(1).all(-1)
+        if not bool(given.all()):
+            idx = torch.nonzero(~given).flatten()[:8].tolist()
+            raise ValueError(
+                f"non-finite root metric or forces at batch entries {idx}: the state has diverged or left the "
+                "domain of a task map (try a smaller dt)"
+            )
+        idx = torch.nonzero((info != 0) | ~torch.isfinite(x).flatten(1).all(-1)).flatten()[:8].tolist()
         raise ValueError(
             f"singular root metric at batch entries {idx}: a fabric needs a positive definite metric; "
             "add a base inertia leaf (torchfabrics.components.BaseInertia, paper Sec. 10.3.2)"
@@ -87,7 +94,7 @@ class Spec:
 def safe_ratio(num: Tensor, den: Tensor) -> Tensor:
     """num / den, and 0 where den == 0 (the limit of the energization terms at xd = 0), gradient-safe."""
     ok = den > torch.finfo(den.dtype).tiny
-    return torch.where(ok, num / torch.where(ok, den, torch.ones_like(den)), torch.zeros_like(num))
+    return torch.where(ok, num / torch.where(ok, den, 1.0), 0.0)
 
 
 def energy_alpha(M: Tensor, f: Tensor, xd: Tensor, a: Tensor) -> Tensor:

@@ -1,0 +1,1 @@
+"""Benchmarks (timings live here, never in tests). ``python -m bench.run_all`` runs every ``bench_*`` module."""

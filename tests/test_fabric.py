@@ -1,0 +1,135 @@
+"""The fabric: batched == per-sample, the root geometry is the metric-weighted average of the leaves'
+(Prop. 6.2), FabricInfo's pieces recompose the output and respect the damping bound, and gradients
+through a fabric step equal finite differences (gradcheck)."""
+
+import pytest
+import torch
+from random_fabrics import D, SineMap, SineMetric, potential_geometry, quadratic_generator
+
+import torchfabrics as tf
+from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, Spheres, attractor
+
+TIGHT = 1e-12  # float64, same formulas evaluated on different batch layouts
+
+
+def point_mass_fabric() -> tf.Fabric:
+    """The README example: base inertia, 2n limits, sphere obstacles, attractor, switched damping, speed control."""
+    goal_map = GoalOffset()
+    leaf, force = attractor(goal_map)
+    return tf.Fabric(
+        [BaseInertia(), JointLimits([-4, -4], [4, 4]), SphereObstacles(dim=2), leaf],
+        [force],
+        damping=tf.Damping(map=goal_map),
+        speed=tf.SpeedControl(speed=2.0),
+    )
+
+
+def scene(B: int, seed: int = 0):
+    g = torch.Generator().manual_seed(seed)
+    q = 3.0 * torch.rand(B, 2, generator=g, dtype=D) - 1.5 + torch.tensor([2.0, 2.0], dtype=D)
+    qd = torch.randn(B, 2, generator=g, dtype=D)
+    centers = torch.tensor([[-1.0, 0.0], [0.0, -1.5], [-2.0, -2.0]], dtype=D).expand(B, 3, 2).clone()
+    inputs = {
+        "goal": torch.tensor([[-2.5, -3.75]], dtype=D).expand(B, 2),
+        "obstacles": Spheres(centers, 0.3 * torch.ones(B, 3, dtype=D)),
+    }
+    return q, qd, inputs
+
+
+def test_fabric_lists_its_inputs():
+    assert point_mass_fabric().inputs == ("goal", "obstacles")
+
+
+def test_batched_equals_per_sample_loop():
+    fabric = point_mass_fabric()
+    q, qd, inputs = scene(9)
+    qdd, info = fabric(q, qd, return_info=True, **inputs)
+    for b in range(9):
+        one = {
+            "goal": inputs["goal"][b : b + 1],
+            "obstacles": Spheres(inputs["obstacles"].centers[b : b + 1], inputs["obstacles"].radii[b : b + 1]),
+        }
+        qdd_b, info_b = fabric(q[b : b + 1], qd[b : b + 1], return_info=True, **one)
+        assert float((qdd_b[0] - qdd[b]).abs().max()) < TIGHT
+        for name in ("M", "h", "force", "energy", "potential", "alpha_le", "alpha_ex", "beta", "eta"):
+            assert float((getattr(info_b, name)[0] - getattr(info, name)[b]).abs().max()) < TIGHT, name
+
+
+def test_root_geometry_is_the_metric_weighted_average():
+    """Prop. 6.2: leaves on the configuration space itself combine as h = (sum M_i)^-1 sum M_i h_i."""
+    g = torch.Generator().manual_seed(1)
+    energies = [SineMetric(2, g), SineMetric(2, g)]
+    geometries = [quadratic_generator(2, g), potential_geometry(2, g)]
+    fabric = tf.Fabric([tf.Leaf(tf.Identity(), e, h) for e, h in zip(energies, geometries, strict=True)])
+    q, qd = torch.randn(7, 2, generator=g, dtype=D), torch.randn(7, 2, generator=g, dtype=D)
+    Ms = [e(q, qd)[0] for e in energies]
+    weighted = sum(M @ h(q, qd).unsqueeze(-1) for M, h in zip(Ms, geometries, strict=True)).squeeze(-1)
+    expected = -torch.linalg.solve(sum(Ms), weighted)
+    assert float((fabric.geometry(q, qd) - expected).abs().max()) < TIGHT
+
+
+def test_info_recomposes_the_output_and_respects_the_damping_bound():
+    """qdd = accel_forced + (alpha_ex - beta) qd; accel_forced = -h - M^-1 d_q psi; beta >= max(0, alpha_ex -
+    alpha_Le) + 0.01 (eq. 118's B_underbar); He = sum of the leaves' Hamiltonians."""
+    fabric = point_mass_fabric()
+    q, qd, inputs = scene(16, seed=2)
+    qdd, info = fabric(q, qd, return_info=True, **inputs)
+    assert float((info.accel_forced + (info.alpha_ex - info.beta).unsqueeze(-1) * qd - qdd).abs().max()) < TIGHT
+    force_accel = torch.linalg.solve(info.M, info.force.unsqueeze(-1)).squeeze(-1)
+    assert float((info.accel_forced + info.h + force_accel).abs().max()) < 1e-10
+    assert bool((info.beta - torch.relu(info.alpha_ex - info.alpha_le) >= 0.01 - TIGHT).all())
+    cache: dict = {}
+    He = sum(leaf.pulled(q, qd, inputs, cache)[3] for leaf in fabric.leaves)
+    assert float((info.energy - He).abs().max()) < TIGHT
+    assert float((info.potential - fabric.forcing[0].potential(q - inputs["goal"])).abs().max()) < 1e-10
+
+
+def test_no_grad_and_grad_modes_agree():
+    fabric = point_mass_fabric()
+    q, qd, inputs = scene(5, seed=3)
+    with torch.no_grad():
+        a = fabric(q, qd, **inputs)
+    assert torch.equal(a, fabric(q, qd, **inputs))
+
+
+def test_leaf_pulled_equals_the_root_assembly():
+    g = torch.Generator().manual_seed(4)
+    leaf = tf.Leaf(SineMap(3, 4, g), SineMetric(4, g), quadratic_generator(4, g))
+    q, qd = torch.randn(6, 3, generator=g, dtype=D), torch.randn(6, 3, generator=g, dtype=D)
+    M, fh, fe, _ = leaf.pulled(q, qd, {}, {})
+    x, J, Jdqd = leaf.map.jacobians(q, qd)
+    xd = (J @ qd.unsqueeze(-1)).squeeze(-1)
+    Me, f, _ = leaf.energy(x, xd)
+    assert float((M - J.mT @ Me @ J).abs().max()) < TIGHT
+    assert float((fh - (J.mT @ (Me @ (leaf.geometry(x, xd) + Jdqd).unsqueeze(-1))).squeeze(-1)).abs().max()) < TIGHT
+    assert (
+        float((fe - (J.mT @ (f + (Me @ Jdqd.unsqueeze(-1)).squeeze(-1)).unsqueeze(-1)).squeeze(-1)).abs().max()) < TIGHT
+    )
+
+
+def test_gradcheck_through_one_fabric_step():
+    """d(q', qd')/d(q, qd, goal) of one RK4 step of the full point-mass fabric equals central finite differences
+    (torch.autograd.gradcheck, float64, its default tolerances)."""
+    fabric = point_mass_fabric()
+    q, qd, inputs = scene(2, seed=5)
+    obstacles = inputs["obstacles"]
+    goal = inputs["goal"].clone().requires_grad_(True)
+
+    def one_step(q, qd, goal):
+        return tf.step(fabric, q, qd, 0.01, "rk4", goal=goal, obstacles=obstacles)
+
+    assert torch.autograd.gradcheck(one_step, (q.requires_grad_(True), qd.requires_grad_(True), goal))
+
+
+@pytest.mark.slow
+def test_readme_example_fourteen_particles_reach_the_goal():
+    """The README example (Sec. 10.3.1 setup with limits and an obstacle): all 14 particles end within 1e-6
+    of the goal after 16 s (measured ~4e-9)."""
+    fabric = point_mass_fabric()
+    angles = torch.arange(14, dtype=D) * (2 * torch.pi / 14)
+    q, qd = torch.tensor([2.0, 3.0], dtype=D).expand(14, 2).clone(), 1.5 * torch.stack([angles.cos(), angles.sin()], -1)
+    obstacles = Spheres(torch.zeros(14, 1, 2, dtype=D), torch.ones(14, 1, dtype=D))
+    goal = torch.tensor([[-2.5, -3.75]], dtype=D).expand(14, 2)
+    qs, _ = tf.rollout(fabric, q, qd, dt=0.01, steps=1600, goal=goal, obstacles=obstacles)
+    assert float((qs[:, -1] - goal).abs().max()) < 1e-6
+    assert float((torch.sqrt((qs * qs).sum(-1)) - 1).min()) > 0  # never inside the obstacle
