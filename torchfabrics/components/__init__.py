@@ -9,9 +9,16 @@ from .attractor import (
     attractor,
 )
 from .barrier import BarrierEnergy, BarrierLeaf, BarrierPotential
+from .floor import FloorAvoidance, FloorLifting, FloorWeight, LiftGeometry, PlaneDistance
+from .goal_shaping import GoalShaping, HorizontalGate
 from .inertia import BaseInertia
 from .limits import JointLimits, LimitMargins
+from .obstacle_geometries import ChompGeometry, CircleBarrier, FinslerRepulsionGeometry, RepulsionGeometry
 from .obstacles import SphereDistance, SphereObstacles, Spheres
+from .polar import Polar
+from .redundancy import QuadraticPotential, RedundancyResolution
+from .self_collision import SelfCollision, SelfCollisionDistance
+from .vortex import VortexGeometry, VortexSwitch, VortexWeight, Vortices
 
 __all__ = [
     "AttractorGeometry",
@@ -20,13 +27,33 @@ __all__ = [
     "BarrierLeaf",
     "BarrierPotential",
     "BaseInertia",
+    "ChompGeometry",
+    "CircleBarrier",
+    "FinslerRepulsionGeometry",
+    "FloorAvoidance",
+    "FloorLifting",
+    "FloorWeight",
     "GoalOffset",
+    "GoalShaping",
+    "HorizontalGate",
     "JointLimits",
+    "LiftGeometry",
     "LimitMargins",
+    "PlaneDistance",
+    "Polar",
+    "QuadraticPotential",
     "RBFWeight",
+    "RedundancyResolution",
+    "RepulsionGeometry",
+    "SelfCollision",
+    "SelfCollisionDistance",
     "SphereDistance",
     "SphereObstacles",
     "Spheres",
     "SwitchWeight",
+    "VortexGeometry",
+    "VortexSwitch",
+    "VortexWeight",
+    "Vortices",
     "attractor",
 ]

@@ -70,6 +70,12 @@ class SwitchWeight(Potential):
     def forward(self, x: Tensor) -> Tensor:
         return self.m_lo + (self.m_hi - self.m_lo) * tanh_switch(norm(x), self.rate, self.radius)
 
+    def gradient(self, x: Tensor) -> Tensor:
+        s = norm(x, keepdim=True)  # (B, 1)
+        t = torch.tanh(-self.rate * (s - self.radius))
+        unit = x / torch.where(s > 0, s, torch.ones_like(s))
+        return -0.5 * self.rate * (self.m_hi - self.m_lo) * (1 - t * t) * unit
+
 
 class AttractorPotential(Potential):
     """The acceleration-based attractor (Sec. 9.3): d psi = w(|x|) d psi_1(x) (eq. 113-114), with

@@ -49,15 +49,23 @@ class Spheres:
 class SphereDistance(TaskMap):
     """x_pk = |y_p - c_k| / r_k - 1 (eq. 139) for the P points y = points(q) (B, P*d): (B, P*K).
 
+    ``radii`` (P,) makes the points spheres (e.g. a robot's collision spheres):
+    x_pk = |y_p - c_k| / (r_k + radii_p) - 1.
+
     Analytic J and Jdot qd through the points map (static spheres). Masked spheres give x = 1, J = 0,
     so they contribute nothing. Raises if a point is inside an active sphere (x <= 0).
     """
 
     inputs = ("obstacles",)
 
-    def __init__(self, points: TaskMap | None = None, dim: int = 2):
+    def __init__(self, points: TaskMap | None = None, dim: int = 2, radii=None):
         super().__init__()
         self.points, self.dim = Identity() if points is None else points, int(dim)
+        if radii is not None:
+            radii = torch.as_tensor(radii, dtype=torch.float64).flatten()
+            if not bool((radii >= 0).all()):
+                raise ValueError("radii of the points must be >= 0")
+        self.register_buffer("radii", radii)
 
     def forward(self, q: Tensor, obstacles: Spheres) -> Tensor:
         return self.jacobians(q, torch.zeros_like(q), obstacles)[0]
@@ -80,13 +88,18 @@ class SphereDistance(TaskMap):
         if obs.centers.shape[0] != B or obs.centers.shape[-1] != d:
             raise ValueError(f"obstacles.centers must have shape ({B}, K, {d}); got {tuple(obs.centers.shape)}")
         P = y.shape[-1] // d
+        if self.radii is not None and self.radii.numel() != P:
+            raise ValueError(f"radii must hold one radius per point ({P}); got {self.radii.numel()}")
         y, Jy, Jydqd = y.view(B, P, d), Jy.view(B, P, d, n), Jydqd.view(B, P, d)
         yd = mv(Jy, qd.unsqueeze(1).expand(B, P, n))  # (B, P, d)
         diff = y[:, :, None] - obs.centers.to(y)[:, None]  # (B, P, K, d)
-        rho = torch.sqrt((diff * diff).sum(-1))  # (B, P, K)
+        active = obs.active[:, None].expand(B, P, -1)  # (B, P, K)
+        ones = torch.ones(active.shape, dtype=y.dtype, device=y.device)
+        rho = torch.where(active, torch.sqrt((diff * diff).sum(-1)), ones)  # (B, P, K); 1 where masked (no 0/0)
         u = diff / rho.unsqueeze(-1)
         r = obs.radii.to(y)[:, None]  # (B, 1, K)
-        active = obs.active[:, None].expand_as(rho)
+        r = r if self.radii is None else r + self.radii.to(y)[:, None]  # (B, P, K)
+        r = torch.where(active, r, ones)  # masked padding may have radius 0
         x = torch.where(active, rho / r - 1, torch.ones_like(rho))
         if not bool((x > 0).all()):
             bad = torch.nonzero((x <= 0).flatten(1).any(-1)).flatten()[:8].tolist()
@@ -104,5 +117,5 @@ class SphereObstacles(BarrierLeaf):
     Barrier parameters as ``BarrierLeaf`` (paper Sec. 10.3.4: the same as the limits).
     """
 
-    def __init__(self, points: TaskMap | None = None, dim: int = 2, **barrier):
-        super().__init__(SphereDistance(points, dim), **barrier)
+    def __init__(self, points: TaskMap | None = None, dim: int = 2, radii=None, **barrier):
+        super().__init__(SphereDistance(points, dim, radii), **barrier)
