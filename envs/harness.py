@@ -1,0 +1,63 @@
+"""Stress a fabric vector env with a policy and count guarantee violations (used by the tests and the bench)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+
+from .base import FabricVectorEnv
+
+
+@dataclass
+class StressResult:
+    """Totals of a stress run: env steps, violating steps, fabric raises (a state left the interior inside a
+    step), the smallest clearance / limit margin seen (m or rad) and the largest |qd| component."""
+
+    steps: int = 0
+    violations: int = 0
+    raises: int = 0
+    min_clearance: float = float("inf")
+    min_limit_margin: float = float("inf")
+    max_speed: float = 0.0
+    successes: int = 0
+    episodes: int = 0
+
+
+def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0) -> StressResult:
+    """Run ``steps`` vector steps of ``policy(task, state) -> actions`` on ``env`` (autoreset on).
+
+    A ``ValueError`` from the fabric's barrier maps (a substep left the limits or entered an obstacle) is a
+    violation: it is counted in ``raises`` and every sub-env is reset with a fresh seed.
+    """
+    result = StressResult()
+    env.reset(seed=seed)
+    for t in range(steps):
+        actions = policy(env.task, env._state)
+        try:
+            _, _, terminated, truncated, info = env.step(actions.cpu().numpy())
+        except ValueError:
+            result.raises += 1
+            env.reset(seed=seed + 1 + t)
+            continue
+        result.steps += env.num_envs
+        result.violations += int((info["collision"] | info["joint_limit_violation"]).sum())
+        result.min_clearance = min(result.min_clearance, float(info["min_clearance"].min()))
+        result.min_limit_margin = min(result.min_limit_margin, float(info["limit_margin"].min()))
+        result.max_speed = max(result.max_speed, float(np.abs(info["qd"]).max()))
+        result.successes += int(info["success"].sum())
+        result.episodes += int((terminated | truncated).sum())
+    return result
+
+
+def first_episode_success(env: FabricVectorEnv, policy, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """Run every sub-env's first episode under ``policy``; returns success (N,) bool and whether the episode
+    had a trap scene (N,) bool (its first obstacle slot, the trap's, is active)."""
+    env.reset(seed=seed)
+    trap = env._state.scene.mask[:, 0].cpu().numpy().copy()
+    ended, success = np.zeros(env.num_envs, bool), np.zeros(env.num_envs, bool)
+    for _ in range(env.max_episode_steps):
+        _, _, terminated, truncated, info = env.step(policy(env.task, env._state).cpu().numpy())
+        success |= ~ended & info["success"]
+        ended |= terminated | truncated
+    return success, trap

@@ -1,0 +1,369 @@
+"""torchfabrics/PandaReach-v0: a 7-dof Franka Panda reaching among sphere obstacles (incl. a sphere-wall trap)."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+import torch
+from torch import Tensor
+
+import torchfabrics as tf
+from torchfabrics.components import (
+    BaseInertia,
+    GoalOffset,
+    JointLimits,
+    RedundancyResolution,
+    SelfCollision,
+    SphereObstacles,
+    attractor,
+)
+from torchfabrics.robots import load_panda
+
+from .base import MAX_RENDERED, FabricEnv, FabricVectorEnv
+from .core import FabricTask, Scene, State, TaskConfig, fit_circles, rest_barriers
+from .policies import target_action
+from .render import DPI, SIZE_PX
+
+ROWS, COLUMNS = 3, 2  # the trap wall's spheres in a vertical plane through the base axis
+WALL = ROWS * COLUMNS  # obstacle slots 0..5
+EXTRA = 2  # random spheres (slots 6..7)
+
+
+@dataclass(frozen=True)
+class PandaReachConfig(TaskConfig):
+    """PandaReach-v0 constants (m, s, rad)."""
+
+    dt: float = 0.05  # the guarantee harness first fails at dt = 0.15 (1 substep): a 3x margin
+    substeps: int = 1
+    target_scale: float = 0.5  # target = goal + 0.5 a (m)
+    accel_scale: float = 5.0  # acceleration mode: qdd = 5 a (rad/s^2)
+    speed_scale: float = 1.5  # observed velocity tanh(qd / 1.5 rad/s)
+    success_radius: float = 0.05
+    workspace_lo: tuple[float, float, float] = (-0.6, -1.0, 0.0)  # the box of targets and observed positions
+    workspace_hi: tuple[float, float, float] = (1.0, 1.0, 1.2)
+    base_inertia: float = 0.1
+    posture_weight: float = 0.2  # lam of eq. 163, toward the ready pose
+    attractor_gain: float = 5.0  # k of eq. 124
+    barrier_lam: float = 0.01  # sphere and self-collision metrics (x in units of the summed radii, see examples/)
+    damping_minimum: float = 1.0  # eq. 118's B_underbar (paper 0.01), as the other envs
+    damping_rate: float = 5.0
+    damping_radius: float = 0.15
+    speed: float = 1.5  # joint-space speed control (rad/s)
+    rest_barrier: float = 0.01  # a1 of rest_barriers on limits, obstacles and self-collision pairs
+    start: tuple[float, ...] = (0.0, -0.1, 0.0, -2.1, 0.0, 2.0, 0.785)  # reaching pose: TCP 0.52 m out, 0.36 m up
+    start_noise: float = 0.1  # joints 2-7 start at ``start`` + uniform noise in [-0.1, 0.1]
+    wall_radius: float = 0.12
+    wall_spacing: float = 0.2  # between neighbouring wall sphere centers (2 cm holes between four spheres)
+    wall_distance: tuple[float, float] = (0.38, 0.44)  # wall center's distance from the base axis
+    wall_height: tuple[float, float] = (0.3, 0.34)  # wall center's height
+    wall_yaw: float = 0.3  # the wall's plane through the base axis has a yaw in [-0.3, 0.3]
+    trap_yaw: tuple[float, float] = (0.75, 0.95)  # trap start (joint 1) and goal: this far on either side
+    goal_distance: tuple[float, float] = (0.45, 0.6)  # trap goal's distance from the base axis
+    goal_height: tuple[float, float] = (0.2, 0.4)  # trap goal's height
+    extra_radius: tuple[float, float] = (0.05, 0.12)
+    free_margin: float = 0.15  # random spheres keep this from the start's sphere centers and from the goal
+    gap: float = 0.15  # and this from each other and from the wall
+    max_episode_steps: int = 100
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        positive = ("base_inertia", "posture_weight", "attractor_gain", "barrier_lam", "damping_minimum", "speed")
+        for name in (*positive, "wall_radius", "wall_spacing"):
+            tf._checks.check_positive(getattr(self, name), name)
+        for name in ("rest_barrier", "start_noise", "free_margin", "gap"):
+            tf._checks.check_positive(getattr(self, name), name, allow_zero=True)
+        lo, hi = self.workspace_lo, self.workspace_hi
+        if len(lo) != 3 or len(hi) != 3 or not all(a < b for a, b in zip(lo, hi, strict=True)):
+            raise ValueError(f"workspace_lo and workspace_hi must hold 3 values each with lo < hi; got {lo}, {hi}")
+        for name in ("wall_distance", "wall_height", "trap_yaw", "goal_distance", "goal_height", "extra_radius"):
+            lo, hi = getattr(self, name)
+            if not 0 <= lo <= hi:
+                raise ValueError(f"{name} must be a range (lo, hi) with 0 <= lo <= hi; got {(lo, hi)}")
+        if len(self.start) != 7:
+            raise ValueError(f"start must hold 7 joint angles; got {len(self.start)}")
+
+
+def centered(k: int, spacing: float, like: Tensor) -> Tensor:
+    """k offsets (k,) ``spacing`` apart, centered on 0."""
+    return spacing * (torch.arange(k, dtype=like.dtype, device=like.device) - 0.5 * (k - 1))
+
+
+class PandaReachTask(FabricTask):
+    """The Panda reaching fabric task (see ``PandaReachEnv``)."""
+
+    config_class = PandaReachConfig
+    dim, n, num_obstacles, draws = 3, 7, WALL + EXTRA, 15 + 5 * EXTRA
+
+    def setup(self) -> None:
+        c, kw = self.config, {"dtype": self.dtype, "device": self.device}
+        self.robot = load_panda()
+        self.points_map = self.robot.collision_points()  # shared by the obstacle and self-collision groups
+        self.ee_map = self.robot.end_effector()
+        self.lower, self.upper = self.robot.lower.to(**kw), self.robot.upper.to(**kw)
+        self.ready = self.robot.ready.to(**kw)
+        self.sphere_radii = self.robot.sphere_radii.to(**kw)
+        self.pairs = self.robot.self_collision_pairs.to(self.device)
+        self.workspace_lo, self.workspace_hi = torch.tensor(c.workspace_lo, **kw), torch.tensor(c.workspace_hi, **kw)
+        self.max_radius = max(c.wall_radius, c.extra_radius[1])
+
+    def build_fabric(self) -> tf.Fabric:
+        c, robot = self.config, self.robot
+        goal = GoalOffset() @ self.ee_map
+        leaf, forcing = attractor(goal, k=c.attractor_gain)
+        limits = JointLimits(robot.lower, robot.upper)
+        obstacles = SphereObstacles(self.points_map, dim=3, radii=robot.sphere_radii, lam=c.barrier_lam)
+        self_collision = SelfCollision(
+            self.points_map, robot.sphere_radii, robot.self_collision_pairs, lam=c.barrier_lam
+        )
+        posture = RedundancyResolution(robot.ready, lam=c.posture_weight)
+        leaves = [BaseInertia(scale=c.base_inertia), limits, posture, leaf, obstacles, self_collision]
+        forcing = [forcing, *rest_barriers([limits, obstacles, self_collision], c.rest_barrier)]
+        damping = tf.Damping(c.damping_minimum, map=goal, rate=c.damping_rate, radius=c.damping_radius)
+        return tf.Fabric(leaves, forcing, damping, tf.SpeedControl(speed=c.speed))
+
+    def end_effector(self, q: Tensor) -> Tensor:
+        return self.ee_map(q)
+
+    def body_points(self, q: Tensor) -> Tensor:
+        return self.points_map(q).view(q.shape[0], -1, 3)
+
+    def clearance(self, q: Tensor, scene: Scene) -> Tensor:
+        """Smallest surface distance (B,) between the link spheres and the obstacles, and between the spheres
+        of the self-collision pairs (m)."""
+        points, r = self.body_points(q), self.sphere_radii  # (B, S, 3), (S,)
+        diff = points[:, :, None] - scene.centers[:, None]  # (B, S, K, 3)
+        gap = torch.sqrt((diff * diff).sum(-1)) - scene.radii[:, None] - r[:, None]  # (B, S, K)
+        gap = torch.where(scene.mask[:, None], gap, torch.full_like(gap, float("inf")))
+        i, j = self.pairs.unbind(-1)
+        pair = points[:, i] - points[:, j]  # (B, C, 3)
+        self_gap = torch.sqrt((pair * pair).sum(-1)) - r[i] - r[j]  # (B, C)
+        return torch.minimum(gap.flatten(1).amin(-1), self_gap.amin(-1))
+
+    def skeleton(self, q: Tensor) -> Tensor:
+        """Joint-frame origins and the TCP, (B, n + 2, 3)."""
+        frames = self.robot.chain.frames(q)[:, :, :3, 3]  # (B, n + 1, 3)
+        return torch.cat([frames, self.end_effector(q)[:, None]], 1)
+
+    def sample(self, u: Tensor) -> tuple[Tensor, Scene]:
+        c, B = self.config, u.shape[0]
+        span = lambda x, lo, hi: lo + (hi - lo) * x  # noqa: E731
+        trap = u[:, 0] < c.trap_fraction  # (B,)
+        side = torch.where(u[:, 1] < 0.5, -1.0, 1.0).to(u.dtype)  # (B,): the start's side of the wall
+        wall_yaw = span(u[:, 2], -c.wall_yaw, c.wall_yaw)
+        # trap: start and goal on either side of the wall; open: anywhere in front
+        start_yaw = torch.where(trap, wall_yaw + side * span(u[:, 3], *c.trap_yaw), span(u[:, 3], -1.2, 1.2))
+        goal_yaw = torch.where(trap, wall_yaw - side * span(u[:, 4], *c.trap_yaw), span(u[:, 4], -1.4, 1.4))
+        goal_rho = torch.where(trap, span(u[:, 5], *c.goal_distance), span(u[:, 5], 0.3, 0.7))
+        goal_z = torch.where(trap, span(u[:, 6], *c.goal_height), span(u[:, 6], 0.1, 0.7))
+        goal = torch.stack([goal_rho * goal_yaw.cos(), goal_rho * goal_yaw.sin(), goal_z], -1)  # (B, 3)
+        start = torch.as_tensor(c.start, dtype=u.dtype, device=u.device)
+        q = torch.cat([start_yaw[:, None], start[1:] + c.start_noise * (2 * u[:, 7:13] - 1)], -1)  # (B, 7)
+        # the trap wall: ROWS x COLUMNS spheres in the vertical plane at wall_yaw
+        rho, z = span(u[:, 13], *c.wall_distance), span(u[:, 14], *c.wall_height)
+        rhos = rho[:, None] + centered(COLUMNS, c.wall_spacing, u).repeat_interleave(ROWS)  # (B, WALL): by column
+        zs = z[:, None] + centered(ROWS, c.wall_spacing, u).repeat(COLUMNS)
+        direction = torch.stack([wall_yaw.cos(), wall_yaw.sin()], -1)  # (B, 2)
+        wall = torch.cat([rhos[..., None] * direction[:, None], zs[..., None]], -1)  # (B, WALL, 3)
+        # random spheres: near the start-goal segment in open scenes, anywhere in front in trap scenes
+        e = u[:, 15:].view(B, EXTRA, 5)  # along, side, height, radius, presence
+        ee = self.end_effector(q)
+        along = ee[:, None] + span(e[..., 0:1], 0.3, 0.7) * (goal - ee)[:, None]  # (B, EXTRA, 3)
+        near = along + 0.15 * (2 * e[..., 1:4] - 1)
+        anywhere = torch.stack(
+            [span(e[..., 0], 0.2, 0.7), span(e[..., 1], -0.6, 0.6), span(e[..., 2], 0.1, 0.8)], -1
+        )  # (B, EXTRA, 3)
+        extra = torch.where(trap[:, None, None], anywhere, near)
+        centers = torch.cat([wall, extra], 1)  # (B, K, 3)
+        wall_radii = torch.full((B, WALL), c.wall_radius, dtype=u.dtype, device=u.device)
+        radii = torch.cat([wall_radii, span(e[..., 3], *c.extra_radius)], 1)
+        mask = torch.cat([trap[:, None].expand(B, WALL), e[..., 4] < 0.7], 1)
+        free = torch.cat([self.body_points(q), goal[:, None]], 1)  # (B, S + 1, 3)
+        room = torch.full_like(radii, float("inf"))
+        radii, mask = fit_circles(centers, radii, mask, WALL, free, room, c)
+        return q, Scene(goal, centers, radii, mask)
+
+
+def lift_detour(
+    task: PandaReachTask, state: State, gen: torch.Generator | None = None, block: float = 0.1, lift: float = 0.15
+) -> Tensor:
+    """A scripted detour over the obstacles: while the segment from the TCP to the goal passes within
+    ``block`` (m) of an active sphere, target the point ``lift`` (m) above the highest blocking sphere's top,
+    horizontally at the goal; else the goal. It reads the true scene: a reference, not an agent."""
+    scene, ee = state.scene, task.end_effector(state.q)
+    seg = scene.goal - ee  # (B, 3)
+    length2 = (seg * seg).sum(-1, keepdim=True).clamp_min(1e-12)
+    t = (((scene.centers - ee[:, None]) * seg[:, None]).sum(-1) / length2).clamp(0, 1)  # (B, K)
+    closest = ee[:, None] + t[..., None] * seg[:, None]  # (B, K, 3): the segment's points nearest the centers
+    gap = torch.linalg.vector_norm(closest - scene.centers, dim=-1) - scene.radii  # (B, K)
+    blocking = scene.mask & (gap < block)
+    top = torch.where(blocking, scene.centers[..., 2] + scene.radii, torch.full_like(gap, -math.inf)).amax(-1)
+    over = torch.cat([scene.goal[:, :2], (top + lift)[:, None]], -1)  # (B, 3)
+    return target_action(task, state, torch.where(blocking.any(-1, keepdim=True), over, scene.goal))
+
+
+def draw_scene(ax, task: PandaReachTask, state: State, index: int, trails=()) -> None:
+    """Draw sub-env ``index`` on the 3-D axes ``ax``: obstacles, goal, the arm's joints and TCP; ``trails``:
+    (points (T, 3), color, label) paths to overlay."""
+    lo, hi = task.workspace_lo.cpu().numpy(), task.workspace_hi.cpu().numpy()
+    scene = state.scene
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 16), np.linspace(0, np.pi, 9))
+    unit = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])  # (3, 9, 16)
+    centers, radii = scene.centers[index].cpu().numpy(), scene.radii[index].cpu().numpy()
+    for center, radius, active in zip(centers, radii, scene.mask[index].cpu().numpy(), strict=True):
+        if active:
+            ax.plot_surface(*(center[:, None, None] + radius * unit), color="tab:gray", alpha=0.5, linewidth=0)
+    for points, color, label in trails:
+        ax.plot(*points.T, "-", color=color, lw=2, label=label)
+    ax.scatter(*scene.goal[index].cpu().numpy(), marker="*", s=200, color="tab:green")
+    arm = task.skeleton(state.q[index : index + 1])[0].detach().cpu().numpy()  # (n + 2, 3)
+    ax.plot(*arm.T, "-o", color="tab:blue", lw=3, markersize=4)
+    ax.set(
+        xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]), xticklabels=[], yticklabels=[], zticklabels=[]
+    )
+    ax.set_box_aspect(tuple(hi - lo), zoom=1.3)
+    ax.view_init(elev=20, azim=-35)
+    if trails:
+        ax.legend(loc="upper left", fontsize=8)
+
+
+def render_frame(task: PandaReachTask, state: State, index: int) -> np.ndarray:
+    """A (SIZE_PX, SIZE_PX, 3) uint8 frame of sub-env ``index`` (matplotlib's 3-D projection, Agg canvas)."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(SIZE_PX / DPI, SIZE_PX / DPI), dpi=DPI)
+    canvas = FigureCanvasAgg(fig)
+    draw_scene(fig.add_axes((0, 0, 1, 1), projection="3d"), task, state, index)
+    canvas.draw()
+    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
+
+
+class PandaReachEnv(FabricEnv):
+    """## Description
+
+    A 7-dof Franka Emika Panda (``torchfabrics.robots.load_panda``) driven by a fixed fabric: base inertia,
+    barriers on the 14 joint-limit margins, a posture term toward the "ready" pose (eq. 161-163), an attractor
+    on the TCP (eq. 123-125), barriers between the 18 link spheres and up to 8 obstacle spheres, a
+    self-collision barrier on 62 sphere pairs, damping, speed control and a fixed repulsive potential on the
+    limits, obstacles and sphere pairs. The agent only moves the attractor's target. In trap episodes
+    (``trap_fraction`` = half) a wall of 3 x 2 spheres stands in a vertical plane through the base axis,
+    with the start and the goal on either side of it: "target = goal" presses the arm into the wall's middle
+    (greedy success ~10 % on traps, ~50 % overall); lifting the target over the wall first solves ~93 %.
+
+    ## Action Space
+
+    ``Box(-1, 1, (3,), float32)`` in the default ``action_mode="potential"``:
+
+    | Num | Action | Min | Max | Unit |
+    |-----|--------|-----|-----|------|
+    | 0 | target x offset: target_x = clip(goal_x + 0.5 a_0, -0.6, 1.0) | -1 | 1 | 0.5 m |
+    | 1 | target y offset: target_y = clip(goal_y + 0.5 a_1, -1.0, 1.0) | -1 | 1 | 0.5 m |
+    | 2 | target z offset: target_z = clip(goal_z + 0.5 a_2, 0.0, 1.2) | -1 | 1 | 0.5 m |
+
+    a = 0 is the greedy policy. The attractor (eq. 124-125) has k = 5, a = 10, m = 2 / 0.3, a_m = 0.75.
+    ``action_mode="acceleration"``: ``Box(-1, 1, (7,))``, joint accelerations qdd = 5 a rad/s^2, no fabric.
+    Out-of-box actions are clipped and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise
+    ValueError.
+
+    ## Observation Space
+
+    ``Box(-1, 1, (63,), float32)``:
+
+    | Index | Observation | Scaling |
+    |-------|-------------|---------|
+    | 0-6 | joint angles q | 2 (q - lower) / (upper - lower) - 1 (the Panda's limits) |
+    | 7-13 | joint velocities qd | tanh(qd / 1.5 rad/s) |
+    | 14-16 | TCP position | (p - (0.2, 0, 0.6)) / (0.8, 1.0, 0.6) |
+    | 17-19 | goal | same |
+    | 20-22 | goal - TCP | / (1.6, 2.0, 1.2) |
+    | 23-62 | 8 sphere slots: center x, y, z, radius, active | as the goal, radius / 0.12 m, 1; 0 if empty |
+
+    ## Rewards
+
+    r = -|tcp - goal| / 2.83 + 5 [success] - 5 [violation], in [-6, 5] (2.83 m = the workspace diagonal).
+
+    ## Starting State
+
+    At rest in the reaching pose ``start`` (TCP 0.52 m out, 0.36 m up) turned by joint 1, joints 2-7 within
+    +-0.1 rad. Trap episodes: the wall's plane has a yaw in [-0.3, 0.3], its center 0.38-0.44 m from the base
+    axis and 0.30-0.34 m high (spheres of radius 0.12 m, 0.2 m apart); joint 1 starts 0.75-0.95 rad to one side,
+    the goal lies 0.75-0.95 rad to the other, 0.45-0.6 m out, 0.2-0.4 m up. Open episodes: joint 1 in
+    [-1.2, 1.2], the goal at a yaw in [-1.4, 1.4], 0.3-0.7 m out, 0.1-0.7 m up. Up to 2 random spheres
+    (radius 0.05-0.12 m): near the segment from the TCP to the goal in open episodes, anywhere in front in trap
+    episodes; they keep 0.15 m from the start's link-sphere centers, the goal, each other and the wall.
+
+    ## Episode End
+
+    Termination: success (TCP within 0.05 m of the goal for 5 consecutive steps) or a violation (a link sphere
+    inside an obstacle, two spheres of a self-collision pair touching, or a joint limit crossed; only in
+    acceleration mode). Truncation: 100 steps (5 s).
+
+    One step is 1 semi-implicit Euler step of dt = 0.05 s (1 fabric evaluation): the guarantee harness first
+    fails at dt = 0.15 s. ``info`` as ``PointMassEnv``; ``min_clearance`` is the smallest surface distance
+    between link spheres and obstacles and between the spheres of the self-collision pairs (m).
+
+    ## Arguments
+
+    ``gymnasium.make("torchfabrics/PandaReach-v0", action_mode="potential", render_mode=None,
+    dtype=torch.float32, device="cpu", **config)``; ``config`` overrides ``PandaReachConfig`` fields.
+    ``reset(options=...)`` fixes ``goal`` (3,), ``q`` (7,), ``centers`` (K', 3) with ``radii`` (K',).
+    ``render()`` draws a 3-D view (obstacles, goal, joint origins and TCP).
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    task_class = PandaReachTask
+
+    def render(self):
+        if self.render_mode is None or self._state is None:
+            return super().render()  # warns or raises
+        return render_frame(self.task, self._state, 0)
+
+
+class PandaReachVectorEnv(FabricVectorEnv):
+    """The native batched ``PandaReachEnv``: one batched fabric evaluation per substep for all sub-envs."""
+
+    task_class = PandaReachTask
+
+    def render(self):
+        if self.render_mode is None or self._state is None:
+            return super().render()
+        return tuple(render_frame(self.task, self._state, i) for i in range(min(self.num_envs, MAX_RENDERED)))
+
+
+def main() -> None:
+    """``python -m torchfabrics.envs.panda_reach --out docs/img``: a trap scene with the TCP paths of the greedy
+    policy and of the scripted detour (``panda_trap.png``)."""
+    import argparse
+    from pathlib import Path
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    from .policies import greedy
+    from .render import end_effector_path
+
+    parser = argparse.ArgumentParser(description="draw the PandaReach-v0 trap figure")
+    parser.add_argument("--out", type=Path, default=Path("outputs"))
+    parser.add_argument("--seed", type=int, default=1)
+    args = parser.parse_args()
+    env = PandaReachVectorEnv(num_envs=1, trap_fraction=1.0)
+    trap, start = end_effector_path(env, greedy, args.seed)
+    solved, _ = end_effector_path(env, lift_detour, args.seed)
+    fig = Figure(figsize=(4.5, 4.5), dpi=DPI)
+    canvas = FigureCanvasAgg(fig)
+    ax = fig.add_axes((0, 0, 1, 0.93), projection="3d")
+    draw_scene(ax, env.task, start, 0, [(trap, "tab:red", "target = goal"), (solved, "tab:green", "detour")])
+    fig.suptitle("PandaReach-v0: a sphere wall between start and goal", fontsize=10)
+    args.out.mkdir(parents=True, exist_ok=True)
+    canvas.draw()
+    fig.savefig(args.out / "panda_trap.png")
+    print(f"wrote {args.out / 'panda_trap.png'}")
+
+
+if __name__ == "__main__":
+    main()

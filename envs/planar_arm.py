@@ -1,0 +1,215 @@
+"""torchfabrics/PlanarArm-v0: a 3-dof planar arm with joint limits, circular obstacles and a floor."""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import torch
+from torch import Tensor
+
+import torchfabrics as tf
+from torchfabrics.components import (
+    BaseInertia,
+    FloorAvoidance,
+    GoalOffset,
+    JointLimits,
+    RedundancyResolution,
+    SphereObstacles,
+    attractor,
+)
+from torchfabrics.robots import PlanarArm
+
+from .base import FabricEnv, FabricVectorEnv
+from .core import FabricTask, Scene, TaskConfig, fit_circles, rest_barriers
+
+WALL = 3  # stacked circles of a trap wall (obstacle slots 0..2)
+EXTRA = 3  # random circles (slots 3..5)
+
+
+@dataclass(frozen=True)
+class PlanarArmConfig(TaskConfig):
+    """PlanarArm-v0 constants (m, s, rad)."""
+
+    dt: float = 0.025  # the guarantee harness first fails at dt = 0.075 (1 substep): a 3x margin
+    substeps: int = 4
+    lengths: tuple[float, ...] = (1.2, 1.0, 0.8)
+    base_height: float = 0.2  # the base joint's height above the floor (y = 0)
+    lower: tuple[float, ...] = (0.0, -2.6, -2.6)
+    upper: tuple[float, ...] = (math.pi, 2.6, 2.6)
+    ready: tuple[float, ...] = (1.5708, -1.0, -1.0)  # posture term's default configuration
+    posture_weight: float = 0.3  # lam of eq. 163
+    points_per_link: int = 3  # collision points per link (tips included)
+    target_scale: float = 2.0
+    accel_scale: float = 4.0
+    speed: float = 2.0  # joint-space speed control
+    attractor_gain: float = 10.0  # k of eq. 124 (paper 5): a faster arm
+    damping_minimum: float = 1.0
+    damping_rate: float = 2.0
+    damping_radius: float = 1.0
+    wall_radius: float = 0.18
+    wall_spacing: float = 0.24
+    wall_x: tuple[float, float] = (0.9, 1.1)  # |x| of the wall
+    goal_behind: tuple[float, float] = (0.55, 0.85)  # goal's |x| beyond the wall
+    goal_height: tuple[float, float] = (0.2, 0.5)
+    extra_radius: tuple[float, float] = (0.15, 0.3)
+    free_margin: float = 0.25
+    gap: float = 0.5
+    rest_barrier: float = 0.02  # larger than the point mass's: link points near the base feel amplified forces
+    max_episode_steps: int = 150
+
+
+class PlanarArmTask(FabricTask):
+    """The planar-arm fabric task (see ``PlanarArmEnv``)."""
+
+    config_class = PlanarArmConfig
+    num_obstacles, draws = WALL + EXTRA, 12 + 4 * EXTRA
+
+    def setup(self) -> None:
+        c, kw = self.config, {"dtype": self.dtype, "device": self.device}
+        self.n = len(c.lengths)
+        self.arm = PlanarArm(c.lengths, c.lower, c.upper, base=(0.0, c.base_height))
+        self.ee_map = self.arm.end_effector().to(**kw)
+        self.points_map = self.arm.link_points(c.points_per_link).to(**kw)
+        self.lower, self.upper = torch.tensor(c.lower, **kw), torch.tensor(c.upper, **kw)
+        reach = sum(c.lengths)
+        self.workspace_lo = torch.tensor([-reach - 0.2, -0.2], **kw)
+        self.workspace_hi = torch.tensor([reach + 0.2, reach + c.base_height + 0.2], **kw)
+        self.max_radius = max(c.wall_radius, c.extra_radius[1])
+
+    def build_fabric(self) -> tf.Fabric:
+        c = self.config
+        goal = GoalOffset() @ self.ee_map
+        leaf, forcing = attractor(goal, k=c.attractor_gain)
+        limits, obstacles = JointLimits(c.lower, c.upper), SphereObstacles(self.points_map, dim=2)
+        floor = FloorAvoidance(self.points_map, dim=2)
+        leaves = [BaseInertia(), limits, obstacles, floor, RedundancyResolution(c.ready, c.posture_weight), leaf]
+        forcing = [forcing, *rest_barriers([limits, obstacles, floor], c.rest_barrier)]
+        damping = tf.Damping(c.damping_minimum, map=goal, rate=c.damping_rate, radius=c.damping_radius)
+        return tf.Fabric(leaves, forcing, damping, tf.SpeedControl(speed=c.speed))
+
+    def end_effector(self, q: Tensor) -> Tensor:
+        return self.ee_map(q)
+
+    def body_points(self, q: Tensor) -> Tensor:
+        return self.points_map(q).view(q.shape[0], -1, 2)
+
+    def floor_heights(self, q: Tensor) -> Tensor:
+        return self.body_points(q)[..., 1]
+
+    def skeleton(self, q: Tensor) -> Tensor:
+        theta = q.cumsum(-1)
+        links = torch.as_tensor(self.config.lengths, dtype=q.dtype, device=q.device)
+        steps = links * torch.stack([theta.cos(), theta.sin()], -1).mT  # (B, 2, n)
+        base = torch.tensor([0.0, self.config.base_height], dtype=q.dtype, device=q.device)
+        return torch.cat([base.expand(q.shape[0], 1, 2), base + steps.mT.cumsum(1)], 1)
+
+    def render_boundaries(self) -> list[tuple[str, object]]:
+        return [("floor", 0.0)]
+
+    def sample(self, u: Tensor) -> tuple[Tensor, Scene]:
+        c, B = self.config, u.shape[0]
+        span = lambda x, lo, hi: lo + (hi - lo) * x  # noqa: E731
+        trap = u[:, 0] < c.trap_fraction
+        side = torch.where(u[:, 1] < 0.5, -1.0, 1.0).to(u.dtype)  # (B,): the wall and goal are left or right
+        wall_x = span(u[:, 2], *c.wall_x)
+        heights = c.wall_radius + c.wall_spacing * torch.arange(WALL, dtype=u.dtype, device=u.device)
+        wall = torch.stack([(side * wall_x)[:, None].expand(B, WALL), heights.expand(B, WALL)], -1)  # (B, WALL, 2)
+        goal_trap = torch.stack([side * (wall_x + span(u[:, 3], *c.goal_behind)), span(u[:, 4], *c.goal_height)], -1)
+        # open scenes: the goal anywhere in a reachable annulus above the floor
+        angle, radius = span(u[:, 5], 0.25, math.pi - 0.25), span(u[:, 6], 1.0, 0.9 * sum(c.lengths))
+        goal_open = torch.stack([radius * angle.cos(), c.base_height + radius * angle.sin()], -1)
+        goal = torch.where(trap[:, None], goal_trap, goal_open)
+        # start: folded low on the wall's side of the base (mirrored for the left side)
+        folded = torch.stack([span(u[:, 7], 2.05, 2.35), span(u[:, 8], -2.35, -2.05), span(u[:, 9], -1.8, -1.4)], -1)
+        mirrored = torch.stack([math.pi - folded[:, 0], -folded[:, 1], -folded[:, 2]], -1)
+        q = torch.where(side[:, None] > 0, folded, mirrored)
+        e = u[:, 12:].view(B, EXTRA, 4)  # x, y, radius, presence
+        extra = torch.stack([span(e[..., 0], -2.2, 2.2), span(e[..., 1], 0.3, 2.3)], -1)
+        centers = torch.cat([wall, extra], 1)
+        wall_radii = torch.full((B, WALL), c.wall_radius, dtype=u.dtype, device=u.device)
+        radii = torch.cat([wall_radii, span(e[..., 2], *c.extra_radius)], 1)
+        mask = torch.cat([trap[:, None].expand(B, WALL), e[..., 3] < 0.7], 1)
+        free = torch.cat([self.body_points(q), goal[:, None]], 1)  # (B, P + 1, 2): the start arm and the goal
+        radii, mask = fit_circles(centers, radii, mask, WALL, free, centers[..., 1] - c.gap, c)  # room to the floor
+        return q, Scene(goal, centers, radii, mask)
+
+
+class PlanarArmEnv(FabricEnv):
+    """## Description
+
+    A 3-link planar arm (links 1.2, 1.0, 0.8 m; base 0.2 m above the floor y = 0) driven by a fixed fabric:
+    base inertia, joint-limit barriers, barriers between 9 link points (3 per link) and up to 6 circles, a
+    floor barrier on the link points, a posture term toward the "ready" configuration (eq. 161-163), an
+    attractor on the end effector, damping, speed control and a fixed repulsive potential on limits, circles
+    and floor. The agent only moves the attractor's target. In trap
+    episodes (``trap_fraction`` = half) a wall of 3 stacked circles stands on the floor between the folded
+    arm and a low goal behind it: "target = goal" presses the arm into the wall (greedy success ~25 % on traps,
+    ~50 % overall); lifting the target over the wall first solves it.
+
+    ## Action Space
+
+    ``Box(-1, 1, (2,), float32)`` in the default ``action_mode="potential"``:
+
+    | Num | Action | Min | Max | Unit |
+    |-----|--------|-----|-----|------|
+    | 0 | target x offset: target_x = clip(goal_x + 2 a_0, -3.2, 3.2) | -1 | 1 | 2 m |
+    | 1 | target y offset: target_y = clip(goal_y + 2 a_1, -0.2, 3.4) | -1 | 1 | 2 m |
+
+    a = 0 is the greedy policy. The attractor (eq. 124-125) has k = 10, a = 10, m = 2 / 0.3, a_m = 0.75.
+    ``action_mode="acceleration"``: ``Box(-1, 1, (3,))``, joint accelerations qdd = 4 a rad/s^2, no fabric.
+    Out-of-box actions are clipped and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise
+    ValueError.
+
+    ## Observation Space
+
+    ``Box(-1, 1, (36,), float32)``:
+
+    | Index | Observation | Scaling |
+    |-------|-------------|---------|
+    | 0-2 | joint angles q | 2 (q - lower) / (upper - lower) - 1 (limits [0, pi], [-2.6, 2.6], [-2.6, 2.6]) |
+    | 3-5 | joint velocities qd | tanh(qd / 2 rad/s) |
+    | 6-7 | end effector | (ee - (0, 1.6)) / (3.2, 1.8) |
+    | 8-9 | goal | same |
+    | 10-11 | goal - ee | / (6.4, 3.6) |
+    | 12-35 | 6 circle slots: center x, center y, radius, active | as the goal, radius / 0.3, 1; 0 if empty |
+
+    ## Rewards
+
+    r = -|ee - goal| / 7.34 + 5 [success] - 5 [violation], in [-6, 5] (7.34 m = the workspace diagonal).
+
+    ## Starting State
+
+    At rest, folded low on the wall's side: q = (2.05..2.35, -2.35..-2.05, -1.8..-1.4) or its mirror image.
+    Trap goals lie 0.55-0.85 m behind the wall (wall at |x| in [0.9, 1.1]), 0.2-0.5 m above the floor; open
+    goals anywhere in the reachable annulus above the floor. Random circles keep 0.25 m from the start arm and the
+    goal and a 0.5 m passage to the floor and the other circles.
+
+    ## Episode End
+
+    Termination: success (end effector within 0.1 m of the goal for 5 consecutive steps) or a violation (a link
+    point in a circle or below the floor, or a joint limit crossed; only in acceleration mode). Truncation: 150
+    steps (15 s).
+
+    One step is 4 semi-implicit Euler substeps of dt = 0.025 s (4 fabric evaluations). The guarantee harness
+    first fails at dt = 0.1 s with one substep. ``info`` as ``PointMassEnv`` (``min_clearance`` also covers the
+    floor).
+
+    ## Arguments
+
+    ``gymnasium.make("torchfabrics/PlanarArm-v0", action_mode="potential", render_mode=None,
+    dtype=torch.float32, device="cpu", **config)``; ``config`` overrides ``PlanarArmConfig`` fields.
+    ``reset(options=...)`` fixes ``goal`` (2,), ``q`` (3,), ``centers`` (K', 2) with ``radii`` (K',).
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    task_class = PlanarArmTask
+
+
+class PlanarArmVectorEnv(FabricVectorEnv):
+    """The native batched ``PlanarArmEnv``: one batched fabric evaluation per substep for all sub-envs."""
+
+    task_class = PlanarArmTask

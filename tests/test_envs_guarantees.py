@@ -1,0 +1,73 @@
+"""The fabric's guarantees in discrete time: no action crosses a limit or enters an obstacle, and a held
+action comes to rest; the same harness in acceleration mode does violate (so the test can fail)."""
+
+import numpy as np
+import pytest
+import torch
+from torchfabrics.envs import PlanarArmVectorEnv, PointMassVectorEnv
+from torchfabrics.envs.harness import stress
+from torchfabrics.envs.policies import Adversary, bang_bang, uniform
+
+# (vector env, num_envs, vector steps): >= 1e5 env steps per policy mix and env
+CASES = [(PointMassVectorEnv, 1024, 100), (PlanarArmVectorEnv, 512, 200)]
+
+
+def mixed(num_envs: int, seed: int):
+    """A third of the envs uniform, a third bang-bang (action-box corners), a third adversarial
+    (targets inside obstacles, beyond the limit corners, far away, switching)."""
+    adversary = Adversary(num_envs, seed)
+    gen = torch.Generator().manual_seed(seed)
+    third = torch.arange(num_envs) % 3
+
+    def policy(task, state):
+        a = adversary(task, state)
+        a = torch.where((third == 0)[:, None], uniform(task, state, gen), a)
+        return torch.where((third == 1)[:, None], bang_bang(task, state, gen), a)
+
+    return policy
+
+
+@pytest.mark.parametrize(("env_class", "num_envs", "steps"), CASES, ids=["PointMass", "PlanarArm"])
+def test_no_action_violates_in_potential_mode(env_class, num_envs, steps):
+    env = env_class(num_envs=num_envs)
+    result = stress(env, mixed(num_envs, seed=1), steps, seed=3)
+    assert result.steps >= 100_000
+    assert result.raises == 0  # no substep left the interior (the barrier maps raise there)
+    assert result.violations == 0
+    # measured, not assumed: every state of every substep stayed strictly inside
+    assert result.min_clearance > 0 and result.min_limit_margin > 0
+
+
+@pytest.mark.parametrize(("env_class", "num_envs", "steps"), CASES, ids=["PointMass", "PlanarArm"])
+def test_the_same_harness_violates_in_acceleration_mode(env_class, num_envs, steps):
+    env = env_class(num_envs=num_envs, action_mode="acceleration")
+    result = stress(env, mixed(num_envs, seed=1), steps // 4, seed=3)
+    assert result.raises == 0  # no fabric is evaluated: violations are measured from the state
+    assert result.violations > 0.01 * result.steps  # > 1 % of the steps (measured: several %)
+    assert result.min_clearance < 0 or result.min_limit_margin < 0
+
+
+@pytest.mark.parametrize("env_class", [PointMassVectorEnv, PlanarArmVectorEnv], ids=["PointMass", "PlanarArm"])
+def test_a_held_action_comes_to_rest(env_class):
+    """Random fixed targets (traps included) held for 40 s: the fabric converges (Prop. 8.1)."""
+    num_envs = 64
+    env = env_class(num_envs=num_envs, max_episode_steps=10_000)
+    env.reset(seed=5)
+    action = np.random.default_rng(0).uniform(-1, 1, (num_envs, 2))
+    energies, speeds, ended = [], [], np.zeros(num_envs, bool)
+    for _ in range(400):
+        _, _, terminated, _, info = env.step(action)
+        energies.append(info["energy"])
+        speeds.append(np.linalg.norm(info["qd"], axis=-1))
+        ended |= terminated  # a success ends (and resets) the episode: judge only the others
+        assert not (info["collision"] | info["joint_limit_violation"]).any()
+    assert (~ended).sum() >= num_envs // 4
+    final = speeds[-1][~ended]  # m/s or rad/s; the peak speed is ~1
+    assert np.median(final) < 1e-3
+    # the slowest arm still creeps at ~0.017 rad/s after 40 s (redundant self-motion along a joint-limit
+    # barrier, its energy still falling ~1 % per 5 s): at rest up to that slow tail
+    assert final.max() < 3e-2
+    energy = np.stack(energies)[-300:, ~ended]  # He + psi of the fabric, after the start-up transient
+    # non-increasing up to the integrator's error (semi-implicit Euler): 1e-3 of its scale
+    rise = np.diff(energy, axis=0) / np.abs(energy).max(0)
+    assert rise.max() < 1e-3

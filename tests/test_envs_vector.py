@@ -1,0 +1,70 @@
+"""The native vector env equals N single envs run with the same seeds and actions (autoresets included),
+and its per-env step counters, autoreset and seeding behave as documented."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+import torch
+import torchfabrics.envs as tfe
+
+IDS = sorted(tfe.ENVS)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_vector_env_equals_single_envs(env_id):
+    """float64, 4 envs, 60 steps with max_episode_steps=25: every env truncates and autoresets twice."""
+    N, T, seed = 4, 60, 7
+    vec = gym.make_vec(env_id, num_envs=N, dtype=torch.float64, max_episode_steps=25)
+    singles = [gym.make(env_id, dtype=torch.float64, max_episode_steps=25) for _ in range(N)]
+    obs_v, _ = vec.reset(seed=seed)
+    obs_s = np.stack([env.reset(seed=seed + i)[0] for i, env in enumerate(singles)])
+    np.testing.assert_array_equal(obs_v, obs_s)  # same scenes: same counter-based draws
+    actions = np.random.default_rng(0).uniform(-1, 1, (T, *vec.action_space.shape))
+    ends = 0
+    for t in range(T):
+        obs_v, rew_v, term_v, trunc_v, info_v = vec.step(actions[t])
+        for i, env in enumerate(singles):
+            obs, rew, term, trunc, info = env.step(actions[t, i])
+            assert (term, trunc) == (term_v[i], trunc_v[i])
+            if term or trunc:
+                np.testing.assert_allclose(info_v["final_obs"][i], obs, rtol=0, atol=1e-9)
+                obs, _ = env.reset()
+                ends += 1
+            # batched and single-row float64 kernels may round differently: 1e-9 after 60 steps
+            np.testing.assert_allclose(obs_v[i], obs, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(rew_v[i], rew, rtol=0, atol=1e-9)
+            np.testing.assert_allclose(info_v["q"][i], info["q"], rtol=0, atol=1e-9)
+    assert ends >= 2 * N
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_step_counters_and_same_step_autoreset(env_id):
+    vec = gym.make_vec(env_id, num_envs=3, max_episode_steps=4)
+    vec.reset(seed=0)
+    for t in range(1, 9):
+        obs, _, terminated, truncated, info = vec.step(np.zeros(vec.action_space.shape))
+        if t % 4 == 0:
+            assert (truncated | terminated).all()
+            assert info["_final_obs"].all() and info["final_obs"].shape == obs.shape
+            assert not np.allclose(info["final_obs"], obs)  # the returned obs is the next episode's first
+        else:
+            assert not truncated.any() and "final_obs" not in info
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_seeding_reproduces_episodes_and_options_fix_the_scene(env_id):
+    env = gym.make(env_id)
+    first = [env.reset(seed=3)[0] for _ in range(2)]
+    np.testing.assert_array_equal(*first)
+    nxt = env.reset()[0]
+    assert not np.array_equal(first[0], nxt)  # the next episode has a new scene
+    np.testing.assert_array_equal(env.reset(seed=3)[0], first[0])
+    task = env.unwrapped.task
+    d = task.dim  # 2-D points, or 3-D (Panda) by repeating them
+    goal, radii = np.resize([0.5, 1.0], d), [0.3, 0.25]
+    centers = np.stack([np.resize([-1.5, 2.0], d), np.resize([2.0, 2.0], d)])
+    env.reset(seed=4, options={"goal": goal, "centers": centers, "radii": radii})
+    scene = env.unwrapped._state.scene
+    np.testing.assert_allclose(scene.goal[0].numpy(), goal, atol=1e-6)
+    assert scene.mask[0].tolist() == [True, True] + [False] * (task.num_obstacles - 2)
+    np.testing.assert_allclose(scene.radii[0, :2].numpy(), radii, atol=1e-6)
