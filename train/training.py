@@ -1,0 +1,120 @@
+"""Train an SB3 agent from a ``RunConfig`` into a run directory (resumable; a finished run is skipped).
+
+A run directory holds ``config.yaml`` (the resolved config), ``curve.csv`` (learning curve), ``checkpoint/``
+(the latest checkpoint), ``model.zip`` (the final agent), ``eval.csv`` (its final evaluation),
+``summary.json`` (steps, wall-clock and CPU seconds, final metrics) and ``tb/`` (tensorboard, if installed).
+"""
+
+from __future__ import annotations
+
+import importlib.util
+import json
+import logging
+import shutil
+from pathlib import Path
+from typing import Any
+
+import torch
+from stable_baselines3.common.base_class import BaseAlgorithm
+from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
+from stable_baselines3.common.vec_env import VecMonitor
+
+from torchfabrics.envs.rng import mix
+from torchfabrics.envs.sb3 import make_sb3_env
+
+from .algos import ALGORITHMS, make_model
+from .callbacks import CHECKPOINT, CheckpointCallback, Clock, CurveCallback, load_state
+from .config import TRAIN_SEED_STRIDE, RunConfig, load_config, save_config
+from .evaluation import evaluate, write_csv
+
+log = logging.getLogger(__name__)
+
+RUN_FILES = ("config.yaml", "curve.csv", "model.zip", "eval.csv", "summary.json")
+RUN_FOLDERS = (CHECKPOINT, "tb")
+
+
+def train_env_seed(config: RunConfig, steps_done: int = 0) -> int:
+    """The training env's base seed: sub-env i of run seed s has env seed s * 2**20 + i (no episode shared
+    between run seeds); a run resumed after ``steps_done`` > 0 steps takes a hashed 62-bit base seed, so it
+    meets new episodes."""
+    base = config.seed * TRAIN_SEED_STRIDE
+    return int(mix(torch.tensor(base + steps_done))) & (2**62 - 1) if steps_done else base
+
+
+def _tensorboard(run_dir: Path) -> str | None:
+    if importlib.util.find_spec("tensorboard") is None:
+        log.info("tensorboard is not installed (pip install torchfabrics[tensorboard]): no tensorboard logs")
+        return None
+    return str(run_dir / "tb")
+
+
+def _prepare(config: RunConfig, run_dir: Path, overwrite: bool) -> None:
+    saved = run_dir / "config.yaml"
+    if overwrite:
+        for name in RUN_FILES:
+            (run_dir / name).unlink(missing_ok=True)
+        for name in RUN_FOLDERS:
+            shutil.rmtree(run_dir / name, ignore_errors=True)
+    elif saved.exists() and load_config(saved) != config:
+        raise ValueError(f"{run_dir} holds a run of another config; choose another run directory or overwrite it")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    save_config(config, saved)
+
+
+def train(config: RunConfig, run_dir: Path, progress_bar: bool = True, overwrite: bool = False) -> dict[str, Any]:
+    """Train ``config``'s agent into ``run_dir`` and evaluate it; returns ``summary.json``'s content.
+
+    A run directory with a summary is done and returned as is; one with a checkpoint resumes from it
+    (the curve restarts at the checkpoint; the continued run is not bitwise equal to an uninterrupted one:
+    its rollouts restart). ``overwrite`` deletes the run's files first.
+    """
+    run_dir = Path(run_dir)
+    _prepare(config, run_dir, overwrite)
+    if (run_dir / "summary.json").exists():
+        log.info("%s: done already (%s)", config.name, run_dir)
+        return json.loads((run_dir / "summary.json").read_text())
+    torch.set_num_threads(config.threads)
+    state = load_state(run_dir / CHECKPOINT)
+    steps_done = state["steps"] if state else 0
+    env = VecMonitor(make_sb3_env(config.env, config.num_envs, **config.env_kwargs))
+    if state:
+        log.info("%s: resuming at %d steps from %s", config.name, steps_done, run_dir / CHECKPOINT)
+        model = load_agent(config, run_dir / CHECKPOINT / "model.zip", env)
+        clock = Clock(state["wall_s"], state["cpu_s"])
+    else:
+        model = make_model(
+            config.algo, env, config.hyperparams, config.policy_kwargs, config.seed, _tensorboard(run_dir)
+        )
+        clock = Clock()
+    env.seed(train_env_seed(config, steps_done))  # after the model: SB3 seeds the env with config.seed
+    callbacks = [CurveCallback(config, run_dir / "curve.csv", clock)]
+    if config.checkpoint_every:
+        callbacks.append(CheckpointCallback(run_dir / CHECKPOINT, config.checkpoint_every, clock))
+    model.learn(
+        config.total_steps - steps_done,
+        callback=callbacks,
+        reset_num_timesteps=not state,
+        tb_log_name="tb",
+        progress_bar=progress_bar,
+    )
+    model.save(run_dir / "model.zip")
+    env.close()
+    metrics = evaluate(model, config.env, config.env_kwargs, config.eval.final_episodes, config.eval.seed)
+    times = clock.times()
+    write_csv(run_dir / "eval.csv", [{"name": config.name, "seed": config.seed, **metrics.row()}])
+    summary = {"name": config.name, "seed": config.seed, "steps": int(model.num_timesteps), **times}
+    summary["metrics"] = metrics.row()
+    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    log.info(
+        "%s seed %d: %d steps, %.0f s wall, %.0f s CPU", config.name, config.seed, summary["steps"], *times.values()
+    )
+    return summary
+
+
+def load_agent(config: RunConfig, path: Path, env=None) -> BaseAlgorithm:
+    """The agent saved at ``path`` (``model.zip``) of a run of ``config`` (its replay buffer too, if saved)."""
+    model = ALGORITHMS[config.algo].load(path, env=env, device="cpu")
+    buffer = Path(path).parent / "replay_buffer.pkl"
+    if isinstance(model, OffPolicyAlgorithm) and buffer.exists():
+        model.load_replay_buffer(buffer)
+    return model
