@@ -26,7 +26,7 @@ ENVS = {  # id -> (module, env class, vector env class, config class)
 
 
 def register_envs() -> None:
-    """Register every torchfabrics id with gymnasium (idempotent; also the ``gymnasium.envs`` entry point)."""
+    """Register every torchfabrics id with gymnasium (idempotent; runs on ``import torchfabrics.envs``)."""
     for env_id, (module, single, vector, config) in ENVS.items():
         if env_id in registry:
             continue

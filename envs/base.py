@@ -16,6 +16,7 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from .compiled import CompiledStep
 from .core import FabricTask, tree_put
 from .rng import episode_key
 
@@ -103,6 +104,9 @@ class FabricVectorEnv(VectorEnv):
     ``step`` returns the observations after autoreset; for the sub-envs whose episode ended, ``info["final_obs"]``
     holds the last observation (masked by ``info["_final_obs"]``). Every other info entry describes the step
     just taken (before any reset), as an array over the sub-envs.
+
+    ``compile=True`` steps with ``envs.compiled.CompiledStep``: the same results (up to rounding), several times
+    faster for large ``num_envs``, after tens of seconds of compilation on the first step.
     """
 
     task_class: type[FabricTask]
@@ -116,6 +120,7 @@ class FabricVectorEnv(VectorEnv):
         render_mode: str | None = None,
         dtype: torch.dtype = torch.float32,
         device: str | torch.device = "cpu",
+        compile: bool = False,
         **config: Any,
     ):
         if not isinstance(num_envs, int) or num_envs < 1:
@@ -135,6 +140,7 @@ class FabricVectorEnv(VectorEnv):
         self._episodes = torch.zeros(num_envs, dtype=torch.int64, device=device)
         self._steps = torch.zeros(num_envs, dtype=torch.int64, device=device)
         self._state = None
+        self._step = CompiledStep(self.task) if compile else self.task.step
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
         """Reset every sub-env. ``seed``: an int s (sub-env i gets s + i) or one int per sub-env."""
@@ -160,7 +166,7 @@ class FabricVectorEnv(VectorEnv):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         a = torch.as_tensor(np.asarray(actions, dtype=np.float64), dtype=self.task.dtype, device=self.task.device)
-        self._state, obs, reward, terminated, info = self.task.step(self._state, a)
+        self._state, obs, reward, terminated, info = self._step(self._state, a)
         self._steps += 1
         truncated = (self._steps >= self.max_episode_steps) & ~terminated
         done = terminated | truncated

@@ -115,6 +115,16 @@ def rest_barriers(leaves: list[BarrierLeaf], a1: float) -> list[tf.Forcing]:
     return [tf.Forcing(leaf.map, BarrierPotential(a1=a1, a2=0.0)) for leaf in leaves]
 
 
+def sphere_gaps(points: Tensor, centers: Tensor, radii: Tensor, mask: Tensor, extra=None) -> Tensor:
+    """Surface distances |p - c| - r (- extra_p) (B, P, K) of points (B, P, d) to spheres (B, K, d), radii (B, K),
+    +inf where ``mask`` (B, K) is False; ``extra`` (P,): the points' own radii. Summed over d one coordinate at a
+    time (a reduction over a last dim of 2 or 3 is several times slower)."""
+    comp = [(points[..., i, None] - centers[:, None, :, i]) ** 2 for i in range(points.shape[-1])]  # (B, P, K) each
+    gap = torch.sqrt(sum(comp[1:], comp[0])) - radii[:, None]
+    gap = gap if extra is None else gap - extra[:, None]
+    return torch.where(mask[:, None], gap, float("inf"))
+
+
 def fit_circles(
     centers: Tensor, radii: Tensor, mask: Tensor, first: int, free: Tensor, bound: Tensor, config
 ) -> tuple[Tensor, Tensor]:
@@ -190,6 +200,10 @@ class FabricTask:
         """Heights above the floor (B, P') of the points that must stay above it, or None (no floor)."""
         return None
 
+    def kinematics(self, q: Tensor) -> tuple[Tensor, Tensor]:
+        """Body points (B, P, d) and end effector (B, d) at q; robots override it to share one forward kinematics."""
+        return self.body_points(q), self.end_effector(q)
+
     def sample(self, u: Tensor) -> tuple[Tensor, Scene]:
         """Start configurations q0 (B, n) and scenes from uniform numbers u (B, draws)."""
         raise NotImplementedError
@@ -237,6 +251,12 @@ class FabricTask:
         info: a dict of (B, ...) tensors (see the env docstrings).
         """
         a, clipped = self.check_action(action, state.q.shape[0])
+        return self.advance(state, a, clipped)[:5]
+
+    def advance(self, state: State, a: Tensor, clipped: Tensor, audit: bool = False) -> tuple:
+        """``step`` after the action check: a (B, A) in [-1, 1], clipped (B,) bool. Returns ``step``'s five values
+        and, if ``audit``, the smallest clearance or limit margin (B,) over the states the fabric evaluated (the
+        substeps' start states; else None), with which a compiled step finds where the eager fabric would raise."""
         cfg, scene, q, qd = self.config, state.scene, state.q, state.qd
         spheres = Spheres(scene.centers, scene.radii, scene.mask)
         if self.action_mode == "potential":
@@ -258,12 +278,16 @@ class FabricTask:
 
             energy = 0.5 * (qd * qd).sum(-1)
         clearance = margin = None  # the start state was measured by the previous step (or reset)
-        for _ in range(cfg.substeps):
+        audit = torch.minimum(self.clearance(q, scene), self.limit_margin(q)) if audit else None
+        for k in range(cfg.substeps):
             q, qd = tf.step(accel, q, qd, cfg.dt, cfg.method, **inputs)
-            c, m = self.clearance(q, scene), self.limit_margin(q)
+            points, ee = self.kinematics(q) if k == cfg.substeps - 1 else (self.body_points(q), None)
+            c, m = self.clearance(q, scene, points), self.limit_margin(q)
             clearance = c if clearance is None else torch.minimum(clearance, c)
             margin = m if margin is None else torch.minimum(margin, m)
-        distance = self._distance(q, scene)
+            if audit is not None and k < cfg.substeps - 1:
+                audit = torch.minimum(audit, torch.minimum(c, m))
+        distance = self._distance(q, scene, ee)
         hold = torch.where(distance < cfg.success_radius, state.hold + 1, torch.zeros_like(state.hold))
         success = hold >= cfg.hold_steps
         collision, limit_violation = clearance <= 0, margin <= 0
@@ -285,7 +309,7 @@ class FabricTask:
             "target": target,
             "action_clipped": clipped,
         }
-        return new, self.observe(new), reward, success | violation, info
+        return new, self.observe(new, ee), reward, success | violation, info, audit
 
     def check_action(self, action: Tensor, batch: int) -> tuple[Tensor, Tensor]:
         """Actions (B, A): NaN/inf or a wrong shape raise ValueError; values outside [-1, 1] are clipped,
@@ -302,11 +326,11 @@ class FabricTask:
         return action.clamp(-1.0, 1.0), clipped
 
     # measurements --------------------------------------------------------------------------------
-    def observe(self, state: State) -> Tensor:
-        """Observations (B, obs_dim) in [-1, 1] (layout in the env docstrings)."""
+    def observe(self, state: State, ee: Tensor | None = None) -> Tensor:
+        """Observations (B, obs_dim) in [-1, 1] (layout in the env docstrings); ``ee``: the end effector if known."""
         q, scene = state.q, state.scene
         mid, half = 0.5 * (self.workspace_hi + self.workspace_lo), 0.5 * (self.workspace_hi - self.workspace_lo)
-        ee, goal = self.end_effector(q), scene.goal
+        ee, goal = self.end_effector(q) if ee is None else ee, scene.goal
         mask = scene.mask.to(q.dtype)
         radius = (scene.radii / self.max_radius)[..., None]
         obstacles = torch.cat([(scene.centers - mid) / half, radius, torch.ones_like(radius)], -1)
@@ -321,14 +345,11 @@ class FabricTask:
         ]
         return torch.cat(parts, -1).clamp(-1.0, 1.0)
 
-    def clearance(self, q: Tensor, scene: Scene) -> Tensor:
-        """Smallest surface distance (B,) of the body points to the obstacles and of the floor points to
-        the floor (m); +inf with neither."""
-        points = self.body_points(q)  # (B, P, d)
-        diff = points[:, :, None] - scene.centers[:, None]  # (B, P, K, d)
-        gap = torch.sqrt((diff * diff).sum(-1)) - scene.radii[:, None]  # (B, P, K)
-        gap = torch.where(scene.mask[:, None], gap, torch.full_like(gap, float("inf")))
-        clearance = gap.flatten(1).amin(-1)
+    def clearance(self, q: Tensor, scene: Scene, points: Tensor | None = None) -> Tensor:
+        """Smallest surface distance (B,) of the body points (B, P, d) (default: ``body_points(q)``) to the
+        obstacles and of the floor points to the floor (m); +inf with neither."""
+        points = self.body_points(q) if points is None else points
+        clearance = sphere_gaps(points, scene.centers, scene.radii, scene.mask).flatten(1).amin(-1)
         heights = self.floor_heights(q)
         return clearance if heights is None else torch.minimum(clearance, heights.amin(-1))
 
@@ -341,8 +362,8 @@ class FabricTask:
         """Length of the workspace box's diagonal (m): the reward's distance scale."""
         return float(torch.sqrt(((self.workspace_hi - self.workspace_lo) ** 2).sum()))
 
-    def _distance(self, q: Tensor, scene: Scene) -> Tensor:
-        diff = self.end_effector(q) - scene.goal
+    def _distance(self, q: Tensor, scene: Scene, ee: Tensor | None = None) -> Tensor:
+        diff = (self.end_effector(q) if ee is None else ee) - scene.goal
         return torch.sqrt((diff * diff).sum(-1))
 
     def _apply_options(self, q: Tensor, scene: Scene, options: dict) -> tuple[Tensor, Scene]:

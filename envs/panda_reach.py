@@ -22,7 +22,7 @@ from torchfabrics.components import (
 from torchfabrics.robots import load_panda
 
 from .base import MAX_RENDERED, FabricEnv, FabricVectorEnv
-from .core import FabricTask, Scene, State, TaskConfig, fit_circles, rest_barriers
+from .core import FabricTask, Scene, State, TaskConfig, fit_circles, rest_barriers, sphere_gaps
 from .policies import target_action
 from .render import DPI, SIZE_PX
 
@@ -101,6 +101,9 @@ class PandaReachTask(FabricTask):
         self.robot = load_panda()
         self.points_map = self.robot.collision_points()  # shared by the obstacle and self-collision groups
         self.ee_map = self.robot.end_effector()
+        spheres = self.robot.spheres  # the sphere centers and the TCP in one map, for the measurements
+        offsets = torch.cat([spheres.centers, torch.zeros(1, 3, dtype=spheres.centers.dtype)])  # (S + 1, 3)
+        self.measured_map = self.robot.points([*spheres.links, self.robot.end_link], offsets)
         self.lower, self.upper = self.robot.lower.to(**kw), self.robot.upper.to(**kw)
         self.ready = self.robot.ready.to(**kw)
         self.sphere_radii = self.robot.sphere_radii.to(**kw)
@@ -129,17 +132,20 @@ class PandaReachTask(FabricTask):
     def body_points(self, q: Tensor) -> Tensor:
         return self.points_map(q).view(q.shape[0], -1, 3)
 
-    def clearance(self, q: Tensor, scene: Scene) -> Tensor:
-        """Smallest surface distance (B,) between the link spheres and the obstacles, and between the spheres
-        of the self-collision pairs (m)."""
-        points, r = self.body_points(q), self.sphere_radii  # (B, S, 3), (S,)
-        diff = points[:, :, None] - scene.centers[:, None]  # (B, S, K, 3)
-        gap = torch.sqrt((diff * diff).sum(-1)) - scene.radii[:, None] - r[:, None]  # (B, S, K)
-        gap = torch.where(scene.mask[:, None], gap, torch.full_like(gap, float("inf")))
+    def clearance(self, q: Tensor, scene: Scene, points: Tensor | None = None) -> Tensor:
+        """Smallest surface distance (B,) between the link spheres (``points`` (B, S, 3), default: at q) and the
+        obstacles, and between the spheres of the self-collision pairs (m)."""
+        points, r = self.body_points(q) if points is None else points, self.sphere_radii  # (B, S, 3), (S,)
+        gap = sphere_gaps(points, scene.centers, scene.radii, scene.mask, r)  # (B, S, K)
         i, j = self.pairs.unbind(-1)
-        pair = points[:, i] - points[:, j]  # (B, C, 3)
-        self_gap = torch.sqrt((pair * pair).sum(-1)) - r[i] - r[j]  # (B, C)
+        pair = [points[:, i, k] - points[:, j, k] for k in range(3)]  # (B, C) each
+        self_gap = torch.sqrt(pair[0] * pair[0] + pair[1] * pair[1] + pair[2] * pair[2]) - r[i] - r[j]  # (B, C)
         return torch.minimum(gap.flatten(1).amin(-1), self_gap.amin(-1))
+
+    def kinematics(self, q: Tensor) -> tuple[Tensor, Tensor]:
+        """The link-sphere centers (B, S, 3) and the TCP (B, 3) from one forward kinematics."""
+        y = self.measured_map(q).view(q.shape[0], -1, 3)  # (B, S + 1, 3)
+        return y[:, :-1], y[:, -1]
 
     def skeleton(self, q: Tensor) -> Tensor:
         """Joint-frame origins and the TCP, (B, n + 2, 3)."""

@@ -4,6 +4,7 @@
 import functools
 
 import pytest
+
 from torchfabrics.envs import PlanarArmVectorEnv, PointMassVectorEnv
 from torchfabrics.envs.harness import first_episode_success
 from torchfabrics.envs.policies import greedy, waypoint

@@ -7,9 +7,10 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
-import torchfabrics.envs as tfe
 from gymnasium.utils.env_checker import check_env
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
+
+import torchfabrics.envs as tfe
 from torchfabrics.envs.core import ACTION_MODES
 
 IDS = sorted(tfe.ENVS)

@@ -4,6 +4,7 @@ action comes to rest; the same harness in acceleration mode does violate (so the
 import numpy as np
 import pytest
 import torch
+
 from torchfabrics.envs import PlanarArmVectorEnv, PointMassVectorEnv
 from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import Adversary, bang_bang, uniform

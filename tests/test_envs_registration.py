@@ -6,8 +6,9 @@ import sys
 
 import gymnasium as gym
 import pytest
-import torchfabrics.envs as tfe
 from gymnasium.vector import AutoresetMode
+
+import torchfabrics.envs as tfe
 from torchfabrics.envs.base import FabricEnv, FabricVectorEnv
 
 IDS = sorted(tfe.ENVS)

@@ -1,6 +1,7 @@
 """The counter-based RNG: splitmix64 bit-exact against a pure-Python reference; uniforms in [0, 1)."""
 
 import torch
+
 from torchfabrics.envs.rng import episode_key, mix, to_unit, uniform
 
 MASK = 2**64 - 1

@@ -3,9 +3,10 @@ train on it."""
 
 import numpy as np
 import pytest
-import torchfabrics.envs as tfe
 from stable_baselines3 import PPO, SAC
 from stable_baselines3.common.vec_env import VecMonitor
+
+import torchfabrics.envs as tfe
 from torchfabrics.envs.sb3 import SB3VecEnv, make_sb3_env
 
 IDS = sorted(tfe.ENVS)

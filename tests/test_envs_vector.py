@@ -5,6 +5,7 @@ import gymnasium as gym
 import numpy as np
 import pytest
 import torch
+
 import torchfabrics.envs as tfe
 
 IDS = sorted(tfe.ENVS)

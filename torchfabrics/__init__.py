@@ -4,6 +4,7 @@ from .energy import DiagonalRiemannian, Energy, Euclidean, Finsler, Isotropic, L
 from .fabric import Damping, Fabric, FabricInfo, Forcing, Leaf, SpeedControl
 from .geometry import Flat, Generator, Geometry, LagrangianGeometry, PotentialGeometry
 from .integrate import INTEGRATORS, rollout, step
+from .layer import FabricLayer
 from .maps import Compose, Function, Identity, TaskMap, autograd_jacobians
 from .potential import FunctionPotential, Potential
 from .spec import Spec, energy_alpha
@@ -19,6 +20,7 @@ __all__ = [
     "Euclidean",
     "Fabric",
     "FabricInfo",
+    "FabricLayer",
     "Finsler",
     "Flat",
     "Forcing",

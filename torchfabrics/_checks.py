@@ -6,8 +6,31 @@ NaN/inf) with a message that names the argument and the expected shape.
 
 from __future__ import annotations
 
+from collections.abc import Iterator
+from contextlib import contextmanager
+
 import torch
 from torch import Tensor
+
+_DATA_CHECKS = {"on": True}
+
+
+def data_checks() -> bool:
+    """Whether per-call checks of tensor *values* run (NaN/inf, states inside limits and obstacles, singular
+    metrics). Always on, except inside ``unchecked()``."""
+    return _DATA_CHECKS["on"]
+
+
+@contextmanager
+def unchecked() -> Iterator[None]:
+    """Skip the value checks (each costs a device sync and breaks a ``torch.compile`` graph) in a region whose
+    caller validates its inputs before and its results after (the compiled env step does); shape, dtype and
+    input-name checks still run."""
+    previous, _DATA_CHECKS["on"] = _DATA_CHECKS["on"], False
+    try:
+        yield
+    finally:
+        _DATA_CHECKS["on"] = previous
 
 
 def check_tensor(
@@ -34,7 +57,7 @@ def check_tensor(
         raise TypeError(
             f"{name} must have dtype {like.dtype} on {like.device} (like q); got {value.dtype} on {value.device}"
         )
-    if finite and not bool(torch.isfinite(value).all()):
+    if finite and data_checks() and not bool(torch.isfinite(value).all()):
         raise ValueError(f"{name} must be finite; it contains NaN or inf")
     return value
 

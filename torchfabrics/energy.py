@@ -170,7 +170,8 @@ class Euclidean(Energy):
 
     def terms(self, x: Tensor, xd: Tensor) -> EnergyTerms:
         """The diagonal scale (B, m), f = 0 (B, m) and H (B,)."""
-        return torch.full_like(xd, self.scale), torch.zeros_like(xd), 0.5 * self.scale * (xd * xd).sum(-1)
+        g = self.scale * torch.ones_like(xd)  # the scale may be a learnable 0-d tensor
+        return g, torch.zeros_like(xd), 0.5 * self.scale * (xd * xd).sum(-1)
 
 
 class Isotropic(Energy):

@@ -23,9 +23,10 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from ._checks import check_inputs, check_positive, check_state
+from ._checks import check_inputs, check_positive, check_state, check_tensor
 from .energy import Energy
 from .geometry import Geometry
+from .jacobian import Jacobian, add_metrics, assemble
 from .maps import TaskMap
 from .ops import norm, tanh_switch
 from .potential import Potential
@@ -40,42 +41,66 @@ class Leaf(nn.Module):
         super().__init__()
         self.map, self.energy, self.geometry = map, energy, geometry
 
+    def spec(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple:
+        """The task-space spec: J (a structured ``Jacobian``), the metric Me ((B, m) diagonal or (B, m, m)), the
+        forces Me (h2 + Jdot qd) and fe + Me Jdot qd (B, m) and He (B,); pulled back they are the root M, f_h
+        and f_e (eq. 4, 7)."""
+        x, xd, Jdqd, J = self.map.linearize(q, qd, inputs, cache)  # (B, m) each and the Jacobian
+        Me, fe, He = self.energy.terms(x, xd)
+        h2 = None if self.geometry is None else self.geometry(x, xd)
+        times = (lambda v: Me * v) if Me.ndim == xd.ndim else (lambda v: mv(Me, v))  # noqa: E731 (diagonal or full)
+        Mk = times(Jdqd)
+        return J, Me, Mk if h2 is None else times(h2) + Mk, fe + Mk, He
+
     def task_terms(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, ...]:
         """J (B, m, n) and the task-space terms Me J (B, m, n), Me (h2 + Jdot qd) (B, m),
         fe + Me Jdot qd (B, m) and He (B,); J^T of the first three are the root M, f_h, f_e (eq. 4, 7)."""
-        x, J, Jdqd = self.map.evaluate(q, qd, inputs, cache)  # (B, m), (B, m, n), (B, m)
-        xd = mv(J, qd)
-        Me, fe, He = self.energy.terms(x, xd)
-        h2 = None if self.geometry is None else self.geometry(x, xd)
-        if Me.ndim == xd.ndim:  # a diagonal metric, (B, m)
-            MJ, Mk = Me.unsqueeze(-1) * J, Me * Jdqd
-            Mh = Mk if h2 is None else Me * h2 + Mk
-        else:
-            MJ, Mk = Me @ J, mv(Me, Jdqd)
-            Mh = Mk if h2 is None else mv(Me, h2) + Mk
-        return J, MJ, Mh, fe + Mk, He
+        J, Me, Mh, fe, He = self.spec(q, qd, inputs, cache)
+        J = J.dense()
+        return J, Me.unsqueeze(-1) * J if Me.ndim == 2 else Me @ J, Mh, fe, He
 
     def pulled(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, ...]:
         """Root contributions M (B, n, n), f_h (B, n), f_e (B, n) and the energy He (B,)."""
-        J, MJ, fh, fe, He = self.task_terms(q, qd, inputs, cache)
-        return J.mT @ MJ, mv(J.mT, fh), mv(J.mT, fe), He
+        J, Me, fh, fe, He = self.spec(q, qd, inputs, cache)
+        M, F = assemble([(J, Me, torch.stack([fh, fe], -1))], q.shape[-1])
+        return M, F[..., 0], F[..., 1], He
 
 
 class Forcing(nn.Module):
-    """A forcing potential psi(phi(q)) on a task space; the root force is J^T d_x psi (eq. 8)."""
+    """A forcing potential psi(phi(q)) on a task space; the root force is J^T d_x psi (eq. 8).
 
-    def __init__(self, map: TaskMap, potential: Potential):
+    ``gain_input`` names an optional per-call input g (B,) >= 0 that scales the potential, psi -> g psi (e.g.
+    set by a network; keep it bounded so the potential stays finite, Def. 4.3). ``inputs``: the map's and it.
+    """
+
+    def __init__(self, map: TaskMap, potential: Potential, gain_input: str | None = None):
         super().__init__()
-        self.map, self.potential = map, potential
+        self.map, self.potential, self.gain_input = map, potential, gain_input
+        self.inputs = map.inputs + (() if gain_input is None else (gain_input,))
+
+    def spec(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
+        """J (a structured ``Jacobian``), d_x psi (B, m) and, if ``value``, psi (B,) (else None)."""
+        x, _, _, J = self.map.linearize(q, qd, inputs, cache)
+        return (J, *self._gradient(x, inputs, value))
 
     def task_terms(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
         """J (B, m, n), d_x psi (B, m) and, if ``value``, psi (B,) (else None)."""
-        x, J, _ = self.map.evaluate(q, qd, inputs, cache)
+        J, grad, psi = self.spec(q, qd, inputs, cache, value)
+        return J.dense(), grad, psi
+
+    def _gradient(self, x: Tensor, inputs: dict, value: bool) -> tuple:
+        """d_x psi (B, m) and, if ``value``, psi (B,) (else None)."""
         psi = None
         if value:
             psi = self.potential(x)
             psi = psi.sum(-1) if self.potential.elementwise else psi
-        return J, self.potential.gradient(x), psi
+        grad = self.potential.gradient(x)
+        if self.gain_input is None:
+            return grad, psi
+        g = check_tensor(inputs[self.gain_input], self.gain_input, (x.shape[0],), like=x)  # (B,)
+        if not bool((g >= 0).all()):
+            raise ValueError(f"{self.gain_input} (a potential's gain) must be >= 0")
+        return g.unsqueeze(-1) * grad, None if psi is None else g * psi
 
     def pulled(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
         """d_q psi (B, n) and, if ``value``, psi (B,) (else None)."""
@@ -109,8 +134,8 @@ class Damping(nn.Module):
 
     def forward(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> Tensor:
         if self.map is None:
-            return torch.full(q.shape[:1], self.minimum + self.gain, dtype=q.dtype, device=q.device)
-        x = self.map.evaluate(q, qd, inputs, cache)[0]
+            return (self.minimum + self.gain) * torch.ones_like(q[:, 0])  # constants may be learnable tensors
+        x = self.map.linearize(q, qd, inputs, cache).x  # shares the leaves' evaluation of the map
         return self.minimum + self.gain * tanh_switch(norm(x), self.rate, self.radius)
 
 
@@ -181,7 +206,8 @@ class Fabric(nn.Module):
                     raise TypeError(f"{name}[{i}] must be a {kind.__name__}; got {type(item).__name__}")
         self.leaves, self.forcing = nn.ModuleList(leaves), nn.ModuleList(forcing)
         self.damping, self.speed = damping, speed
-        names = [m.map.inputs for m in [*leaves, *forcing]] + [() if damping is None else damping.inputs]
+        names = [leaf.map.inputs for leaf in leaves] + [term.inputs for term in forcing]
+        names.append(() if damping is None else damping.inputs)
         self.inputs = tuple(sorted({k for ks in names for k in ks}))
         self._input_set = frozenset(self.inputs)
 
@@ -189,13 +215,12 @@ class Fabric(nn.Module):
         q, qd = check_state(q, qd)
         check_inputs(inputs, self._input_set, "Fabric")
         cache: dict = {}
-        M, fh, fe, He = self._pull_leaves(q, qd, inputs, cache, return_info)
-        force, psi = self._pull_forcing(q, qd, inputs, cache, return_info)
-        sol = solve(M, torch.cat([fh, force.unsqueeze(-1)], -1))  # (B, n, 2): h, M^-1 d_q psi
-        h, accel = sol[..., 0], -sol[..., 0] - sol[..., 1]
+        M, F, He, psi = self._pull(q, qd, inputs, cache, return_info)  # (B, n, n), (B, n, 3): f_h, f_e, d_q psi
+        sol = solve(M, F[..., ::2])  # (B, n, 2): h, M^-1 d_q psi
+        h, accel, force = sol[..., 0], -sol[..., 0] - sol[..., 1], F[..., 2]
         # qd . [M qd, f_h, f_e, h, M^-1 d_q psi, qd] in one product, (B, 6)
         column = qd.unsqueeze(-1)  # (B, n, 1)
-        dots = (column.mT @ torch.cat([M @ column, fh, fe, sol, column], -1)).squeeze(-2)
+        dots = (column.mT @ torch.cat([M @ column, F[..., :2], sol, column], -1)).squeeze(-2)
         qMq, q_fh, q_fe, q_h, q_s, qq = dots.unbind(-1)
         alpha_le = safe_ratio(q_fh - q_fe, qMq)  # eq. 41 with M h = f_h
         eta, beta = None, torch.zeros_like(alpha_le)
@@ -216,24 +241,39 @@ class Fabric(nn.Module):
         """The unenergized, unforced root geometry's acceleration -h (B, n) (Prop. 6.2)."""
         q, qd = check_state(q, qd)
         check_inputs(inputs, self._input_set, "Fabric.geometry")
-        M, fh, _, _ = self._pull_leaves(q, qd, inputs, {}, False)
-        return -solve(M, fh[..., 0])
+        M, F, _, _ = self._pull(q, qd, inputs, {}, False)
+        return -solve(M, F[..., 0])
 
-    def _pull_leaves(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, energy: bool) -> tuple:
-        """The root metric M (B, n, n), f_h and f_e as columns (B, n, 1) and, if ``energy``, He (B,) (else None).
+    def _pull(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
+        """The root metric M (B, n, n), the root forces F = [f_h, f_e, d_q psi] (B, n, 3) and, if ``value``, He and
+        psi (B,) (else None).
 
-        The leaves' task-space terms are stacked row-wise and pulled back with one product each.
+        The transform tree: leaves and forcing terms on one task map (one instance) are summed in its task space,
+        then each task space is pulled back once along its structured Jacobian (``torchfabrics.jacobian``), the
+        dense ones stacked into one product.
         """
-        terms = [leaf.task_terms(q, qd, inputs, cache) for leaf in self.leaves]
-        J, MJ, fh, fe = (torch.cat(rows, 1) for rows in zip(*(t[:4] for t in terms), strict=True))
-        Jt = J.mT  # (B, n, R)
-        He = torch.stack([t[4] for t in terms], -1).sum(-1) if energy else None
-        return Jt @ MJ, Jt @ fh.unsqueeze(-1), Jt @ fe.unsqueeze(-1), He
+        spaces: dict[int, list] = {}  # id(map) -> [J, metric, f_h, f_e, d_x psi]
+        energies, potentials = [], []
+        for leaf in self.leaves:
+            J, Me, fh, fe, He = leaf.spec(q, qd, inputs, cache)
+            space = spaces.setdefault(id(leaf.map), [J, None, None, None, None])
+            space[1:4] = add_metrics(space[1], Me), _add(space[2], fh), _add(space[3], fe)
+            energies.append(He)
+        for term in self.forcing:
+            J, grad, psi = term.spec(q, qd, inputs, cache, value)
+            space = spaces.setdefault(id(term.map), [J, None, None, None, None])
+            space[4] = _add(space[4], grad)
+            potentials.append(psi)
+        specs: list[tuple[Jacobian, Tensor | None, Tensor]] = []
+        for J, metric, *forces in spaces.values():
+            like = next(f for f in forces if f is not None)
+            specs.append((J, metric, torch.stack([torch.zeros_like(like) if f is None else f for f in forces], -1)))
+        M, F = assemble(specs, q.shape[-1])
+        if not value:
+            return M, F, None, None
+        psi = torch.stack(potentials, -1).sum(-1) if potentials else torch.zeros_like(q[:, 0])
+        return M, F, torch.stack(energies, -1).sum(-1), psi
 
-    def _pull_forcing(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
-        """d_q psi (B, n) = sum J^T d_x psi and, if ``value``, psi (B,) (else None)."""
-        if not self.forcing:
-            return torch.zeros_like(q), torch.zeros_like(q[:, 0]) if value else None
-        Js, gs, psis = zip(*(term.task_terms(q, qd, inputs, cache, value) for term in self.forcing), strict=True)
-        force = mv(torch.cat(Js, 1).mT, torch.cat(gs, 1))
-        return force, torch.stack(psis, -1).sum(-1) if value else None
+
+def _add(a: Tensor | None, b: Tensor) -> Tensor:
+    return b if a is None else a + b

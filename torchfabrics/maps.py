@@ -13,6 +13,7 @@ import torch
 from torch import Tensor, nn
 from torch.func import jvp, vmap
 
+from .jacobian import DenseJacobian, IdentityJacobian, Linearization, chain
 from .spec import mv
 
 Jacobians = tuple[Tensor, Tensor, Tensor]  # x (B, m), J (B, m, n), Jdqd (B, m)
@@ -58,6 +59,18 @@ class TaskMap(nn.Module):
             cache[id(self)] = out
         return out
 
+    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+        """x, xd = J qd, Jdot qd and J as a structured ``Jacobian`` (what a fabric pulls specs back with),
+        memoised per call in ``cache``. The default wraps ``evaluate``'s dense J; maps with structure override it."""
+        key = ("linearize", id(self))
+        if cache is not None and key in cache:
+            return cache[key]
+        x, J, Jdqd = self.evaluate(q, qd, inputs, cache)
+        out = Linearization(x, mv(J, qd), Jdqd, DenseJacobian(J))
+        if cache is not None:
+            cache[key] = out
+        return out
+
     def __matmul__(self, inner: TaskMap) -> Compose:
         """``outer @ inner`` is the composition x = outer(inner(q))."""
         return Compose(self, inner)
@@ -73,6 +86,9 @@ class Identity(TaskMap):
         B, n = q.shape
         eye = torch.eye(n, dtype=q.dtype, device=q.device).expand(B, n, n)
         return q, eye, torch.zeros_like(q)
+
+    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+        return Linearization(q, qd, torch.zeros_like(q), IdentityJacobian(q))
 
 
 class Compose(TaskMap):
@@ -100,6 +116,18 @@ class Compose(TaskMap):
 
     def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
         return self.evaluate(q, qd, inputs)
+
+    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+        """The tree edge outer -> inner: specs are pulled to the inner map's space first (``ChainJacobian``)."""
+        key = ("linearize", id(self))
+        if cache is not None and key in cache:
+            return cache[key]
+        y, yd, Jidqd, Ji = self.inner.linearize(q, qd, inputs, cache)
+        x, xd, Jodyd, Jo = self.outer.linearize(y, yd, inputs, None)
+        out = Linearization(x, xd, Jo.apply(Jidqd) + Jodyd, chain(Jo, Ji))
+        if cache is not None:
+            cache[key] = out
+        return out
 
 
 class Function(TaskMap):

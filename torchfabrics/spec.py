@@ -11,6 +11,8 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from ._checks import data_checks
+
 
 def mv(M: Tensor, v: Tensor) -> Tensor:
     """Batched matrix-vector product: (B, m, n) @ (B, n) -> (B, m)."""
@@ -31,7 +33,7 @@ def solve(M: Tensor, rhs: Tensor) -> Tensor:
     """
     vec = rhs.ndim == M.ndim - 1
     x, info = torch.linalg.solve_ex(M, rhs.unsqueeze(-1) if vec else rhs)
-    if not bool(torch.isfinite(x).all()) or bool(info.any()):
+    if data_checks() and (not bool(torch.isfinite(x).all()) or bool(info.any())):
         given = torch.isfinite(M).flatten(1).all(-1) & torch.isfinite(rhs).flatten(1).all(-1)
         if not bool(given.all()):
             idx = torch.nonzero(~given).flatten()[:8].tolist()

@@ -11,6 +11,7 @@ from .._checks import check_positive, check_tensor
 from ..energy import Isotropic
 from ..fabric import Forcing, Leaf
 from ..geometry import PotentialGeometry
+from ..jacobian import IdentityJacobian, Linearization
 from ..maps import Jacobians, TaskMap
 from ..ops import norm, sq_norm, tanh_switch
 from ..potential import Potential
@@ -37,6 +38,17 @@ class GoalOffset(TaskMap):
         B, d = y.shape
         eye = torch.eye(d, dtype=y.dtype, device=y.device).expand(B, d, d)
         return self(y, **inputs), eye, torch.zeros_like(y)
+
+    def linearize(self, y: Tensor, yd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+        """J = I: the goal offset adds no tree edge."""
+        key = ("linearize", id(self))
+        if cache is not None and key in cache:
+            return cache[key]
+        x = self(y, **{k: inputs[k] for k in self.inputs})
+        out = Linearization(x, yd, torch.zeros_like(y), IdentityJacobian(y))
+        if cache is not None:
+            cache[key] = out
+        return out
 
 
 class RBFWeight(Potential):

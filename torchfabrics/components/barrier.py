@@ -43,7 +43,7 @@ class BarrierEnergy(DiagonalRiemannian):
 
     def __init__(self, lam: float = 0.25):
         lam = check_positive(lam, "lam")
-        super().__init__(lambda x: lam / x, approach_switch)
+        super().__init__(lambda x: self.lam / x, approach_switch)  # self.lam: it may become learnable
         self.lam = lam
 
     def forward(self, x: Tensor, xd: Tensor) -> tuple[Tensor, Tensor, Tensor]:

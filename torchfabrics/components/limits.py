@@ -5,7 +5,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_tensor
+from .._checks import check_tensor, data_checks
+from ..jacobian import ConstantJacobian, Linearization
 from ..maps import Jacobians, TaskMap
 from .barrier import BarrierLeaf
 
@@ -30,10 +31,11 @@ class LimitMargins(TaskMap):
         self.register_buffer("upper", upper)
         sign = torch.cat([-torch.eye(lower.numel()), torch.eye(lower.numel())]).double()
         self.register_buffer("sign", sign)  # (2n, n): J
+        self.register_buffer("outer", (sign[:, :, None] * sign[:, None, :]).flatten(1))  # (2n, n n): J_r J_r^T
 
     def forward(self, q: Tensor) -> Tensor:
         x = torch.cat([self.upper.to(q) - q, q - self.lower.to(q)], -1)
-        if not bool((x > 0).all()):
+        if data_checks() and not bool((x > 0).all()):
             bad = torch.nonzero((x <= 0).any(-1)).flatten()[:8].tolist()
             raise ValueError(f"q is outside the limits [lower, upper] at batch entries {bad}")
         return x
@@ -42,6 +44,12 @@ class LimitMargins(TaskMap):
         check_tensor(q, "q", ("B", self.lower.numel()), finite=False)
         J = self.sign.to(q).expand(q.shape[0], *self.sign.shape)
         return self(q), J, torch.zeros(q.shape[0], J.shape[1], dtype=q.dtype, device=q.device)
+
+    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+        """The constant J = [-I; I] as a ``ConstantJacobian``: its pullback is one product for the whole batch."""
+        check_tensor(q, "q", ("B", self.lower.numel()), finite=False)
+        J = ConstantJacobian(self.sign.to(q), self.outer.to(q), q.shape[0])
+        return Linearization(self(q), torch.cat([-qd, qd], -1), torch.zeros_like(J.apply(q)), J)
 
 
 class JointLimits(BarrierLeaf):

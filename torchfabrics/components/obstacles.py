@@ -11,9 +11,9 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from .._checks import check_tensor
+from .._checks import check_tensor, data_checks
+from ..jacobian import Linearization, PointRows, chain
 from ..maps import Identity, Jacobians, TaskMap
-from ..spec import mv
 from .barrier import BarrierLeaf
 
 
@@ -32,7 +32,7 @@ class Spheres:
             if not isinstance(self.mask, Tensor) or self.mask.dtype != torch.bool or self.mask.shape != r.shape:
                 raise ValueError(f"obstacles.mask must be a bool tensor of shape {tuple(r.shape)}")
         active = torch.ones_like(r, dtype=torch.bool) if self.mask is None else self.mask
-        if not bool((r[active] > 0).all()):
+        if data_checks() and not bool((r[active] > 0).all()):
             raise ValueError("obstacles.radii must be > 0 for every active (unmasked) sphere")
 
     @property
@@ -54,6 +54,10 @@ class SphereDistance(TaskMap):
 
     Analytic J and Jdot qd through the points map (static spheres). Masked spheres give x = 1, J = 0,
     so they contribute nothing. Raises if a point is inside an active sphere (x <= 0).
+
+    A node of the transform tree: row pk of J is u_pk^T / r_pk (u the unit direction from the sphere) on point p,
+    so a fabric pulls the distances' spec to the points (3 x 3 blocks per point, ``PointRows``) and then once
+    through the points' Jacobian, instead of forming the (B, P K, n) Jacobian.
     """
 
     inputs = ("obstacles",)
@@ -68,47 +72,53 @@ class SphereDistance(TaskMap):
         self.register_buffer("radii", radii)
 
     def forward(self, q: Tensor, obstacles: Spheres) -> Tensor:
-        return self.jacobians(q, torch.zeros_like(q), obstacles)[0]
+        return self.linearize(q, torch.zeros_like(q), {"obstacles": obstacles}).x
 
     def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
-        if cache is not None and id(self) in cache:
-            return cache[id(self)]
-        out = self._distances(*self.points.evaluate(q, qd, inputs, cache), qd, inputs["obstacles"])
-        if cache is not None:
-            cache[id(self)] = out
-        return out
+        x, _, Jdqd, J = self.linearize(q, qd, inputs, cache)
+        return x, J.dense(), Jdqd
 
     def jacobians(self, q: Tensor, qd: Tensor, obstacles: Spheres) -> Jacobians:
         return self.evaluate(q, qd, {"obstacles": obstacles})
 
-    def _distances(self, y: Tensor, Jy: Tensor, Jydqd: Tensor, qd: Tensor, obs: Spheres) -> Jacobians:
+    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+        key = ("linearize", id(self))
+        if cache is not None and key in cache:
+            return cache[key]
+        out = self._distances(self.points.linearize(q, qd, inputs, cache), inputs["obstacles"])
+        if cache is not None:
+            cache[key] = out
+        return out
+
+    def _distances(self, points: Linearization, obs: Spheres) -> Linearization:
         if not isinstance(obs, Spheres):
             raise TypeError(f"obstacles must be a torchfabrics.components.Spheres; got {type(obs).__name__}")
-        B, d, n = y.shape[0], self.dim, qd.shape[-1]
+        y, yd, Jydqd, Jy = points  # (B, P*d) each and the points' Jacobian
+        B, d = y.shape[0], self.dim
         if obs.centers.shape[0] != B or obs.centers.shape[-1] != d:
             raise ValueError(f"obstacles.centers must have shape ({B}, K, {d}); got {tuple(obs.centers.shape)}")
         P = y.shape[-1] // d
         if self.radii is not None and self.radii.numel() != P:
             raise ValueError(f"radii must hold one radius per point ({P}); got {self.radii.numel()}")
-        y, Jy, Jydqd = y.view(B, P, d), Jy.view(B, P, d, n), Jydqd.view(B, P, d)
-        yd = mv(Jy, qd.unsqueeze(1).expand(B, P, n))  # (B, P, d)
-        diff = y[:, :, None] - obs.centers.to(y)[:, None]  # (B, P, K, d)
-        active = obs.active[:, None].expand(B, P, -1)  # (B, P, K)
-        ones = torch.ones(active.shape, dtype=y.dtype, device=y.device)
-        rho = torch.where(active, torch.sqrt((diff * diff).sum(-1)), ones)  # (B, P, K); 1 where masked (no 0/0)
-        u = diff / rho.unsqueeze(-1)
-        r = obs.radii.to(y)[:, None]  # (B, 1, K)
-        r = r if self.radii is None else r + self.radii.to(y)[:, None]  # (B, P, K)
-        r = torch.where(active, r, ones)  # masked padding may have radius 0
-        x = torch.where(active, rho / r - 1, torch.ones_like(rho))
-        if not bool((x > 0).all()):
-            bad = torch.nonzero((x <= 0).flatten(1).any(-1)).flatten()[:8].tolist()
+        # component-major layouts, so that every op runs over contiguous (B, P) slabs: points (d, 1, B, P),
+        # spheres (d, K, B, 1), point-sphere pairs (d, K, B, P)
+        comp = lambda v: v.view(B, P, d).permute(2, 0, 1).contiguous().unsqueeze(1)  # noqa: E731  -> (d, 1, B, P)
+        diff = comp(y) - obs.centers.to(y).permute(2, 1, 0).contiguous().unsqueeze(-1)  # (d, K, B, P)
+        active = obs.active.T.unsqueeze(-1)  # (K, B, 1)
+        rho = torch.where(active, torch.sqrt((diff * diff).sum(0)), 1.0)  # (K, B, P); 1 where masked (no 0/0)
+        u = diff / rho
+        r = obs.radii.to(y).T.unsqueeze(-1)  # (K, B, 1)
+        r = torch.where(active, r if self.radii is None else r + self.radii.to(y), 1.0)  # masked padding: r may be 0
+        x = torch.where(active, rho / r - 1, 1.0)  # (K, B, P)
+        if data_checks() and not bool((x > 0).all()):
+            bad = torch.nonzero((x <= 0).any(0).any(-1)).flatten()[:8].tolist()
             raise ValueError(f"a point is inside an obstacle at batch entries {bad}")
         w = active / r  # 1/r, 0 where masked
-        J = torch.einsum("bpkd,bpdn->bpkn", u, Jy) * w.unsqueeze(-1)  # (B, P, K, n)
-        ud = (u * yd[:, :, None]).sum(-1)  # (B, P, K)
-        curv = ((yd * yd).sum(-1, keepdim=True) - ud * ud) / rho + (u * Jydqd[:, :, None]).sum(-1)
-        return x.reshape(B, -1), J.reshape(B, -1, n), (curv * w).reshape(B, -1)
+        vel = comp(yd)  # (d, 1, B, P)
+        ud = (u * vel).sum(0)  # (K, B, P)
+        curv = ((vel * vel).sum(0) - ud * ud) / rho + (u * comp(Jydqd)).sum(0)
+        flat = lambda v: v.permute(1, 2, 0).reshape(B, P * v.shape[0])  # noqa: E731  (K, B, P) -> (B, P*K)
+        return Linearization(flat(x), flat(ud * w), flat(curv * w), chain(PointRows(u * w), Jy))
 
 
 class SphereObstacles(BarrierLeaf):

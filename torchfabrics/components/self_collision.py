@@ -5,8 +5,9 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from .._checks import data_checks
+from ..jacobian import DenseJacobian, Linearization
 from ..maps import Jacobians, TaskMap
-from ..spec import mv
 from .barrier import BarrierLeaf
 
 
@@ -37,39 +38,47 @@ class SelfCollisionDistance(TaskMap):
         self.S = S
 
     def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
-        return self.evaluate(q, torch.zeros_like(q), inputs)[0]
+        return self.linearize(q, torch.zeros_like(q), inputs).x
 
     def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
         return self.evaluate(q, qd, inputs)
 
     def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
-        if cache is not None and id(self) in cache:
-            return cache[id(self)]
-        y, Jy, Jydqd = self.points.evaluate(q, qd, inputs, cache)  # (B, dS), (B, dS, n), (B, dS)
+        x, _, Jdqd, J = self.linearize(q, qd, inputs, cache)
+        return x, J.dense(), Jdqd
+
+    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+        key = ("linearize", id(self))
+        if cache is not None and key in cache:
+            return cache[key]
+        y, yd, Jydqd, Jy = self.points.linearize(q, qd, inputs, cache)  # (B, dS) each and the points' Jacobian
         B, n, d = q.shape[0], q.shape[-1], self.dim
         if y.shape[-1] != d * self.S:
             raise ValueError(f"points gave {y.shape[-1]} coordinates; expected dim * S = {d * self.S}")
         i, j = self.pairs[:, 0], self.pairs[:, 1]
-        Z = torch.stack([y, mv(Jy, qd), Jydqd], -1).view(B, self.S, d, 3)  # positions, velocities, Jdot qd
-        Zi = Z.index_select(1, i)  # (B, C, d, 3)
-        diff, vel, curv = (Zi - Z.index_select(1, j)).unbind(-1)  # (B, C, d) each
-        rho = torch.sqrt((diff * diff).sum(-1))  # (B, C)
-        scale = self.scale.to(y)
+        # (3 kinds, d, S, B): positions, velocities, Jdot qd, component-major and batch-last, so that the pairs
+        # are gathered as whole rows of B and every op runs over contiguous (C, B) slabs
+        Z = torch.stack([y, yd, Jydqd]).view(3, B, self.S, d).permute(0, 3, 2, 1).contiguous()
+        Zi = Z.index_select(2, i)  # (3, d, C, B)
+        diff, vel, curv = Zi - Z.index_select(2, j)  # (d, C, B) each
+        rho = torch.sqrt((diff * diff).sum(0))  # (C, B)
+        scale = self.scale.to(y)[:, None]  # (C, 1)
         x = rho * scale - 1
-        if not bool((x > 0).all()):
-            bad = torch.nonzero((x <= 0).any(-1)).flatten()[:8].tolist()
+        if data_checks() and not bool((x > 0).all()):
+            bad = torch.nonzero((x <= 0).any(0)).flatten()[:8].tolist()
             raise ValueError(f"self-collision: a sphere pair touches or overlaps at batch entries {bad}")
-        u = diff / rho.unsqueeze(-1)
+        u = diff * (scale / rho)  # (d, C, B): the unit directions over r_i + r_j, the rows of J in point space
         if hasattr(self.points, "projected"):  # chain points: u^T (J_i - J_j) without gathering J per pair
-            J = self.points.projected(q, qd, Zi[..., 0], u, i, j, cache) * scale[:, None]  # (B, C, n)
+            J = self.points.projected(q, qd, Zi[0].mT, u.mT, i, j, cache)  # (B, C, n)
         else:
-            Jy = Jy.view(B, self.S, d, n)
-            J = torch.einsum("bcd,bcdn->bcn", u, Jy.index_select(1, i) - Jy.index_select(1, j)) * scale[:, None]
-        uv = (u * vel).sum(-1)
-        Jdqd = (((vel * vel).sum(-1) - uv * uv) / rho + (u * curv).sum(-1)) * scale
-        out = (x, J, Jdqd)
+            Jy = Jy.dense().view(B, self.S, d, n)
+            dJ = Jy.index_select(1, i) - Jy.index_select(1, j)  # (B, C, d, n)
+            J = torch.einsum("dcb,bcdn->bcn", u, dJ)
+        uv = (u * vel).sum(0)  # xd (C, B)
+        Jdqd = ((vel * vel).sum(0) * scale * scale - uv * uv) / (rho * scale) + (u * curv).sum(0)
+        out = Linearization(x.T.contiguous(), uv.T.contiguous(), Jdqd.T.contiguous(), DenseJacobian(J))
         if cache is not None:
-            cache[id(self)] = out
+            cache[key] = out
         return out
 
 

@@ -92,10 +92,11 @@ class Vortices(Leaf):
         signs: (J,) +1 (h2 = f |xd| R xd with R the +90 degree rotation) or -1.
         magnitudes: (J,) f_j > 0 (paper: f ~ U(2, 10), see ``Vortices.random``).
         radius: r, the radius of every vortex (paper: 1).
-        mass: m in Le_j = m s_j xd^T xd (the paper gives no value; 1 is the base inertia's scale).
+        mass: m in Le_j = m s_j xd^T xd (the paper gives no value; 0.25, that of
+            ``examples/fig3_point_mass_layers.py``, keeps the metric 2 m s_j below the base inertia's 1).
     """
 
-    def __init__(self, centers, signs, magnitudes, radius: float = 1.0, mass: float = 1.0, map: TaskMap | None = None):
+    def __init__(self, centers, signs, magnitudes, radius: float = 1.0, mass: float = 0.25, map: TaskMap | None = None):
         switch = VortexSwitch(centers, radius)
         geometry = VortexGeometry(switch, signs, magnitudes)
         super().__init__(Identity() if map is None else map, Isotropic(VortexWeight(switch, mass)), geometry)

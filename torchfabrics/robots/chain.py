@@ -23,6 +23,7 @@ import torch
 from torch import Tensor
 
 from .._checks import check_tensor
+from ..jacobian import DenseJacobian, Linearization
 from ..maps import Jacobians, TaskMap
 
 
@@ -40,14 +41,15 @@ class _Constants:
         return self._cast[key]
 
 
-def _cross(u: Tensor, v: Tensor) -> Tensor:
-    """u x v over dim 1 of batch-last (..., 3, B) tensors. ``torch.linalg.cross`` is one op (cheapest for small
-    B) but ~4x slower than the component formula once B is large (measured: 1.6 vs 0.4 ms at (17, 3, 4096))."""
-    if u.shape[-1] < 256 and v.shape[-1] < 256:
-        return torch.linalg.cross(u, v, dim=1)
-    u1, u2, u3 = u.unbind(1)
-    v1, v2, v3 = v.unbind(1)
-    return torch.stack([u2 * v3 - u3 * v2, u3 * v1 - u1 * v3, u1 * v2 - u2 * v1], 1)
+def _cross(u: Tensor, v: Tensor, dim: int = 1) -> Tensor:
+    """u x v over ``dim`` (default: dim 1 of batch-last (..., 3, B) tensors). ``torch.linalg.cross`` is one op
+    (cheapest for small tensors) but ~4x slower than the component formula for large ones (measured: 1.6 vs
+    0.4 ms at (17, 3, 4096))."""
+    if max(u.numel(), v.numel()) < 6144:
+        return torch.linalg.cross(u, v, dim=dim)
+    u1, u2, u3 = u.unbind(dim)
+    v1, v2, v3 = v.unbind(dim)
+    return torch.stack([u2 * v3 - u3 * v2, u3 * v1 - u1 * v3, u1 * v2 - u2 * v1], dim)
 
 
 def _skew(v: Tensor) -> Tensor:
@@ -189,11 +191,17 @@ class LinkPoints(TaskMap):
 
     def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
         """``jacobians``, sharing the chain's ``motion`` with every other point map of the same chain in ``cache``."""
-        if cache is not None and id(self) in cache:
-            return cache[id(self)]
-        out = self._jacobians(self._motion(q, qd, cache), q)
+        x, _, Jdqd, J = self.linearize(q, qd, inputs, cache)
+        return x, J.dense(), Jdqd
+
+    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+        """x, the point velocities xd (from the frame velocities, no product with J), Jdot qd and the dense J."""
+        key = ("linearize", id(self))
+        if cache is not None and key in cache:
+            return cache[key]
+        out = self._linearization(self._motion(q, qd, cache), q)
         if cache is not None:
-            cache[id(self)] = out
+            cache[key] = out
         return out
 
     def _motion(self, q: Tensor, qd: Tensor, cache: dict | None) -> Motion:
@@ -207,19 +215,21 @@ class LinkPoints(TaskMap):
 
     def projected(self, q: Tensor, qd: Tensor, y: Tensor, u: Tensor, index, minus=None, cache=None) -> Tensor:
         """Rows u_r^T J_p (B, R, n) of the Jacobian of point p = ``index[r]`` along the direction u_r, without forming
-        J: u^T (a_j x y + b_j) = [y x u; u] . [a_j; b_j]. ``y`` (B, R, 3) are the points' positions, ``u`` (B, R, 3).
+        J: u^T (a_j x y + b_j) = [y x u; u] . [a_j; b_j]. ``y`` (3, B, R) are the points' positions and ``u``
+        (3, B, R) the directions, component-major.
 
         With ``minus`` (R,) the rows are u_r^T (J_p - J_m) for the point pairs (p, m); u_r must be parallel to
         y_p - y_m (a distance direction), so the joints that move both points cancel and y_p x u_r = y_m x u_r.
         """
         k, twists = self._k.like(q), self._motion(q, qd, cache).twists  # (B, 6, n)
         mask = k.joint_mask[index] if minus is None else k.joint_mask[index] - k.joint_mask[minus]  # (R, n)
-        return (torch.cat([torch.linalg.cross(y, u), u], -1) @ twists) * mask
+        return (torch.cat([_cross(y, u, 0), u]).permute(1, 2, 0) @ twists) * mask  # (B, R, 6) @ (B, 6, n)
 
     def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
-        return self._jacobians(self.chain.motion(q, qd), q)
+        x, _, Jdqd, J = self._linearization(self.chain.motion(q, qd), q)
+        return x, J.dense(), Jdqd
 
-    def _jacobians(self, m: Motion, q: Tensor) -> Jacobians:
+    def _linearization(self, m: Motion, q: Tensor) -> Linearization:
         k, B, P, n = self._k.like(q), q.shape[0], len(self.links), self.chain.n
         y = self._positions(m.frames, k)  # (P, 3, B)
         yh = torch.cat([y, torch.ones_like(y[:, :1])], 1).permute(2, 0, 1).contiguous()  # (B, P, 4), for bmm
@@ -227,7 +237,8 @@ class LinkPoints(TaskMap):
         om, nu, omd, nud = m.state.index_select(0, k.frames).unbind(1)  # (P, 3, B) each
         yd = _cross(om, y) + nu
         Jdqd = _cross(omd, y) + _cross(om, yd) + nud  # (P, 3, B)
-        return y.permute(2, 0, 1).reshape(B, 3 * P), J.view(B, 3 * P, n), Jdqd.permute(2, 0, 1).reshape(B, 3 * P)
+        flat = lambda v: v.permute(2, 0, 1).reshape(B, 3 * P)  # noqa: E731  (P, 3, B) -> (B, 3P)
+        return Linearization(flat(y), flat(yd), flat(Jdqd), DenseJacobian(J.view(B, 3 * P, n)))
 
 
 class Motion(NamedTuple):
