@@ -137,6 +137,7 @@ def main(argv: list[str] | None = None) -> dict:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("outputs"), help="folder for the PNG (default: outputs/)")
     args = parser.parse_args(argv)
+    torch.set_num_threads(1)  # small batched linear algebra stalls with 2 threads on a loaded 2-core box
     results = compute()
     numbers = summary(results)
     for key, values in numbers.items():

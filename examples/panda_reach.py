@@ -161,6 +161,7 @@ def main(argv=None) -> ReachResult:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("outputs"), help="folder for panda_reach.png")
     args = parser.parse_args(argv)
+    torch.set_num_threads(1)  # small batched linear algebra stalls with 2 threads on a loaded 2-core box
     result = reach()
     args.out.mkdir(parents=True, exist_ok=True)
     plot(result, args.out / "panda_reach.png")

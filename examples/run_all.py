@@ -15,6 +15,8 @@ import sys
 import time
 from pathlib import Path
 
+import torch
+
 HERE = Path(__file__).resolve().parent
 EXAMPLES = (
     "fig1_path_consistency",
@@ -42,6 +44,7 @@ def main(argv: list[str] | None = None) -> int:
     parser.add_argument("--out", type=Path, default=Path("outputs"), help="folder for the PNGs (default: outputs/)")
     parser.add_argument("--only", nargs="+", metavar="NAME", help="run only the examples starting with these names")
     args = parser.parse_args(argv)
+    torch.set_num_threads(1)  # small batched linear algebra stalls with 2 threads on a loaded 2-core box
     failures = []
     for name in selected(args.only):
         print(f"== {name}", flush=True)

@@ -122,8 +122,8 @@ def test_gradcheck_through_one_fabric_step():
 
 
 @pytest.mark.slow
-def test_readme_example_fourteen_particles_reach_the_goal():
-    """The README example (Sec. 10.3.1 setup with limits and an obstacle): all 14 particles end within 1e-6
+def test_fourteen_particles_reach_the_goal_around_an_obstacle():
+    """The Sec. 10.3.1 setup with limits and an obstacle: all 14 particles end within 1e-6
     of the goal after 16 s (measured ~4e-9)."""
     fabric = point_mass_fabric()
     angles = torch.arange(14, dtype=D) * (2 * torch.pi / 14)

@@ -39,6 +39,8 @@ from .energy import Euclidean
 from .fabric import Damping, SpeedControl
 from .geometry import PotentialGeometry
 
+__all__ = ["LEARNABLE", "Bounded", "Positive", "constants", "learnable", "learnable_constants", "make_learnable"]
+
 LEARNABLE: dict[type, tuple[str, ...]] = {
     BarrierEnergy: ("lam",),  # barrier metric scale (eq. 134)
     PotentialGeometry: ("gain",),  # barrier / posture / attractor geometry gains (eq. 110, 132, 140, 153)
