@@ -6,7 +6,10 @@ size (the cost per substep) and prints Markdown tables of medians (wall and thre
 shared, CPU time is the steadier number). Targets: PointMass >= 1 M env-steps/s at 4096 envs; PandaReach
 >= 25 k env-steps/s at 4096 envs and >= 10 k at 256.
 
-    python -m bench.bench_envs [--threads 1] [--seconds 1.0] [--sizes 1 16 256 4096]
+    python -m bench.bench_envs [--threads 1] [--seconds 1.0] [--sizes 1 16 256 4096] [--compile]
+
+``--compile`` also times the opt-in ``torch.compile``d step (``compile=True``; tens of seconds of compilation
+per env and size, not counted).
 """
 
 from __future__ import annotations
@@ -39,8 +42,8 @@ def medians(fn, seconds: float) -> tuple[float, float]:
     return statistics.median(wall), statistics.median(cpu)
 
 
-def bench_env(env_class, num_envs: int, seconds: float) -> dict:
-    env = env_class(num_envs=num_envs)
+def bench_env(env_class, num_envs: int, seconds: float, compile: bool = False) -> dict:
+    env = env_class(num_envs=num_envs, compile=compile)
     env.reset(seed=0)
     rng = np.random.default_rng(0)
     actions = [rng.uniform(-1, 1, env.action_space.shape).astype(np.float32) for _ in range(16)]
@@ -49,6 +52,8 @@ def bench_env(env_class, num_envs: int, seconds: float) -> dict:
     def env_step():
         env.step(actions[next(counter) % 16])
 
+    for _ in range(3 if compile else 0):  # the eager first step, then the compilation
+        env_step()
     step_wall, step_cpu = medians(env_step, seconds)
     state, task = env._state, env.task
     scene = state.scene
@@ -74,21 +79,25 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seconds", type=float, default=1.0, help="time budget per measurement")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096])
+    parser.add_argument("--compile", action="store_true", help="also time the compiled step")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), float32, medians\n")
-    print("| env | num_envs | substeps | ms / env step (wall) | ms (CPU) | env-steps/s | ms / fabric eval | fabric % |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
-    for name, env_class in ENVS.items():
-        for n in args.sizes:
-            r = bench_env(env_class, n, args.seconds)
-            print(
-                f"| {name} | {n} | {r['substeps']} | {r['step_ms']:.2f} | {r['step_cpu_ms']:.2f} | "
-                f"{r['steps_per_s']:,.0f} | {r['eval_ms']:.2f} | {100 * r['fabric_share']:.0f} % |",
-                flush=True,
-            )
+    print("| env | step | num_envs | substeps | ms / env step | ms (CPU) | env-steps/s | ms / fabric eval | fabric % |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
+    for compile in (False, True) if args.compile else (False,):
+        for name, env_class in ENVS.items():
+            for n in args.sizes:
+                r = bench_env(env_class, n, args.seconds, compile)
+                print(
+                    f"| {name} | {'compiled' if compile else 'eager'} | {n} | {r['substeps']} | {r['step_ms']:.2f} | "
+                    f"{r['step_cpu_ms']:.2f} | "
+                    f"{r['steps_per_s']:,.0f} | {r['eval_ms']:.2f} | {100 * r['fabric_share']:.0f} % |",
+                    flush=True,
+                )
     print("\nfabric % = substeps x (one fabric evaluation) / (one env step); the rest is the env's own work")
-    print("(observation, clearance and limit measurements per substep, reward, autoreset, numpy conversion).")
+    print("(observation, clearance and limit measurements per substep, reward, autoreset, numpy conversion);")
+    print("the fabric evaluation is the eager one in every row.")
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Benchmark: one fabric evaluation qdd = fabric(q, qd) for B = 1, 64, 1024, 4096 in float32 and float64.
 
-(a) point mass: the README fabric (base inertia, 2n = 4 limit margins, 3 sphere obstacles in one group,
+(a) point mass: the Sec. 10.3 fabric (base inertia, 2n = 4 limit margins, 3 sphere obstacles in one group,
     attractor, switched damping, speed control).
 (b) 7 dof: base inertia, 14 limit margins, three random smooth 7 -> 3 task maps (x = A q + c sin(W q + b))
     each with an isotropic RBF-weighted energy and a potential geometry, an attractor on the first;

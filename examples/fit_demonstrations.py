@@ -42,7 +42,7 @@ FACTOR = 5.0  # learnable range [v / 5, 5 v] around the learner's start values
 
 
 def point_mass_fabric() -> tf.Fabric:
-    """The README point-mass fabric (paper Sec. 10.3 constants), float64."""
+    """The Sec. 10.3 point-mass fabric (base inertia, limits, obstacles, attractor, damping, speed), float64."""
     goal_map = GoalOffset()
     leaf, force = attractor(goal_map)
     return tf.Fabric(

@@ -4,19 +4,21 @@ eager step (and its errors) where its post-step audit fails, and refuses integra
 import numpy as np
 import pytest
 
-from torchfabrics.envs import PointMassVectorEnv
+from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv
 from torchfabrics.envs.compiled import CompiledStep
 
-N, T = 64, 40
+N, T = 32, 30
 
 
 @pytest.mark.slow
-def test_compiled_step_equals_eager_step():
-    """float32, random actions (a third of them outside [-1, 1]), 40 steps with episodes of 15: autoresets
-    included. Compiled kernels reorder float32 sums, so entries agree to rounding (measured 2.4e-7), not bits."""
-    eager = PointMassVectorEnv(num_envs=N, max_episode_steps=15)
-    compiled = PointMassVectorEnv(num_envs=N, max_episode_steps=15, compile=True)
-    actions = np.random.default_rng(0).uniform(-1.5, 1.5, (T, N, 2))
+@pytest.mark.parametrize("env_class", [PointMassVectorEnv, PlanarArmVectorEnv, PandaReachVectorEnv])
+def test_compiled_step_equals_eager_step(env_class):
+    """float32, random actions (a third of them outside [-1, 1]), 30 steps with episodes of 12: autoresets
+    included. Compiled kernels reorder float32 sums, so entries agree to rounding, not bits: measured max
+    differences 6e-8 (PointMass), 3e-7 (PlanarArm), 9e-7 (PandaReach); 1e-5 is ten times the largest."""
+    eager = env_class(num_envs=N, max_episode_steps=12)
+    compiled = env_class(num_envs=N, max_episode_steps=12, compile=True)
+    actions = np.random.default_rng(0).uniform(-1.5, 1.5, (T, N, eager.single_action_space.shape[0]))
     obs_e, _ = eager.reset(seed=3)
     obs_c, _ = compiled.reset(seed=3)
     np.testing.assert_array_equal(obs_e, obs_c)

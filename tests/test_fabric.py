@@ -13,7 +13,7 @@ TIGHT = 1e-12  # float64, same formulas evaluated on different batch layouts
 
 
 def point_mass_fabric() -> tf.Fabric:
-    """The README example: base inertia, 2n limits, sphere obstacles, attractor, switched damping, speed control."""
+    """The Sec. 10.3 point-mass fabric: base inertia, limits, obstacles, attractor, switched damping, speed."""
     goal_map = GoalOffset()
     leaf, force = attractor(goal_map)
     return tf.Fabric(

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_positive, check_tensor
+from .._checks import check_positive, check_tensor, data_checks
 from ..energy import Isotropic
 from ..fabric import Leaf
 from ..geometry import Geometry
@@ -70,7 +70,7 @@ class PlaneDistance(TaskMap):
             raise ValueError(f"points must map to (B, P*{d}) (P points of dim {d}); got {tuple(y.shape)}")
         P, normal = y.shape[-1] // d, self.normal.to(y)
         h = (y.reshape(B, P, d) * normal).sum(-1) - self.offset  # (B, P)
-        if self.strict and not bool((h > 0).all()):
+        if self.strict and data_checks() and not bool((h > 0).all()):
             bad = torch.nonzero((h <= 0).any(-1)).flatten()[:8].tolist()
             raise ValueError(f"a point is on or below the plane (height <= 0) at batch entries {bad}")
         J = torch.einsum("d,bpdn->bpn", normal, Jy.reshape(B, P, d, n))  # (B, P, n)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_tensor
+from .._checks import check_tensor, data_checks
 from ..maps import Jacobians, TaskMap
 
 
@@ -32,7 +32,7 @@ class Polar(TaskMap):
         check_tensor(q, "q", ("B", 2), finite=False)
         y = q - self.center.to(q)
         r = torch.sqrt(y[:, 0] * y[:, 0] + y[:, 1] * y[:, 1])  # (B,)
-        if not bool((r > 0).all()):
+        if data_checks() and not bool((r > 0).all()):
             bad = torch.nonzero(r <= 0).flatten()[:8].tolist()
             raise ValueError(f"q is at the polar center (r = 0) at batch entries {bad}")
         u = y / r[:, None]  # (B, 2)
