@@ -15,6 +15,8 @@ integrators only (an RK4 step also evaluates the fabric at intermediate stage st
 
 from __future__ import annotations
 
+import types
+
 import torch
 from torch import Tensor
 
@@ -23,6 +25,13 @@ from torchfabrics._checks import unchecked
 from .core import FabricTask, Scene, State
 
 COMPILABLE_METHODS = ("euler", "semi_implicit")
+
+
+def _flat_advance(task: FabricTask, q, qd, goal, centers, radii, mask, hold, a, clipped) -> tuple:
+    """``task.advance`` with the audit, on flat tensors (what the compiled region takes and returns)."""
+    state = State(q, qd, Scene(goal, centers, radii, mask), hold)
+    new, obs, reward, terminated, info, audit = task.advance(state, a, clipped, audit=True)
+    return new.q, new.qd, new.hold, obs, reward, terminated, info, audit
 
 
 class CompiledStep:
@@ -38,13 +47,13 @@ class CompiledStep:
                 f"a compiled step needs method in {list(COMPILABLE_METHODS)}; the task uses {task.config.method!r}"
             )
         self.task, self.tolerance = task, float(tolerance)
-        self._advance = torch.compile(self._flat_advance, dynamic=False, fullgraph=True)
+        # torch.compile caches graphs per code object, guarded on the task: with one shared code object every
+        # CompiledStep in the process would add guards to one cache, until its recompile limit (8) fails.
+        # A copy of the code object per instance gives each its own cache.
+        own = _flat_advance.__code__.replace()
+        advance = types.FunctionType(own, _flat_advance.__globals__, _flat_advance.__name__)
+        self._advance = torch.compile(advance, dynamic=False, fullgraph=True)
         self._warm = False  # the first step runs eagerly: it fills the lazy caches (e.g. constants cast to the dtype)
-
-    def _flat_advance(self, q, qd, goal, centers, radii, mask, hold, a, clipped) -> tuple:
-        state = State(q, qd, Scene(goal, centers, radii, mask), hold)
-        new, obs, reward, terminated, info, audit = self.task.advance(state, a, clipped, audit=True)
-        return new.q, new.qd, new.hold, obs, reward, terminated, info, audit
 
     def __call__(self, state: State, action: Tensor) -> tuple:
         """``FabricTask.step``'s (new state, observations, rewards, terminations, info)."""
@@ -55,7 +64,7 @@ class CompiledStep:
         scene = state.scene
         with torch.no_grad(), unchecked():
             q, qd, hold, obs, reward, terminated, info, audit = self._advance(
-                state.q, state.qd, scene.goal, scene.centers, scene.radii, scene.mask, state.hold, a, clipped
+                self.task, state.q, state.qd, scene.goal, scene.centers, scene.radii, scene.mask, state.hold, a, clipped
             )
         finite = torch.isfinite(torch.cat([q, qd, obs, reward[:, None], info["energy"][:, None]], -1)).all()
         if not bool(finite & (audit > self.tolerance).all()):

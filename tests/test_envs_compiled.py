@@ -3,6 +3,7 @@ eager step (and its errors) where its post-step audit fails, and refuses integra
 
 import numpy as np
 import pytest
+import torch
 
 from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv
 from torchfabrics.envs.compiled import CompiledStep
@@ -48,3 +49,16 @@ def test_compiled_step_refuses_rk4():
     env = PointMassVectorEnv(num_envs=2, method="rk4")
     with pytest.raises(ValueError, match="compiled step needs method"):
         CompiledStep(env.task)
+
+
+@pytest.mark.slow
+def test_each_compiled_step_has_its_own_compile_cache():
+    """Compiled envs in one process do not share a cache: with a recompile limit of 1, two compiled envs (a
+    second task, a second batch size) still compile and step (a shared cache fails on the second)."""
+    with torch._dynamo.config.patch(recompile_limit=1):
+        for n in (3, 5):
+            env = PointMassVectorEnv(num_envs=n, compile=True)
+            env.reset(seed=0)
+            for _ in range(3):  # eager warm-up, compile, compiled
+                obs, *_ = env.step(np.zeros((n, 2)))
+            assert obs.shape == (n, env.single_observation_space.shape[0])
