@@ -89,15 +89,16 @@ def main() -> None:
         for name, env_class in ENVS.items():
             for n in args.sizes:
                 r = bench_env(env_class, n, args.seconds, compile)
+                share = "—" if compile else f"{100 * r['fabric_share']:.0f} %"  # eager fabric vs compiled step
                 print(
                     f"| {name} | {'compiled' if compile else 'eager'} | {n} | {r['substeps']} | {r['step_ms']:.2f} | "
                     f"{r['step_cpu_ms']:.2f} | "
-                    f"{r['steps_per_s']:,.0f} | {r['eval_ms']:.2f} | {100 * r['fabric_share']:.0f} % |",
+                    f"{r['steps_per_s']:,.0f} | {r['eval_ms']:.2f} | {share} |",
                     flush=True,
                 )
     print("\nfabric % = substeps x (one fabric evaluation) / (one env step); the rest is the env's own work")
     print("(observation, clearance and limit measurements per substep, reward, autoreset, numpy conversion);")
-    print("the fabric evaluation is the eager one in every row.")
+    print("the fabric evaluation is the eager one in every row. Compiled rows exclude the compilation.")
 
 
 if __name__ == "__main__":
