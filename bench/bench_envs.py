@@ -15,31 +15,15 @@ per env and size, not counted).
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 
 import numpy as np
 import torch
 
+from bench.timing import medians
 from torchfabrics.components import Spheres
 from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv
 
 ENVS = {"PointMass-v0": PointMassVectorEnv, "PlanarArm-v0": PlanarArmVectorEnv, "PandaReach-v0": PandaReachVectorEnv}
-
-
-def medians(fn, seconds: float) -> tuple[float, float]:
-    """Median (wall, thread CPU) seconds of ``fn()`` over repeats filling about ``seconds`` (at least 5)."""
-    fn()
-    start = time.perf_counter()
-    fn()
-    reps = max(5, int(seconds / max(time.perf_counter() - start, 1e-6)))
-    wall, cpu = [], []
-    for _ in range(reps):
-        w, c = time.perf_counter(), time.thread_time()
-        fn()
-        cpu.append(time.thread_time() - c)
-        wall.append(time.perf_counter() - w)
-    return statistics.median(wall), statistics.median(cpu)
 
 
 def bench_env(env_class, num_envs: int, seconds: float, compile: bool = False) -> dict:

@@ -12,12 +12,11 @@ of the TCP (one shared chain motion). Prints a Markdown table of medians.
 from __future__ import annotations
 
 import argparse
-import statistics
-import time
 from functools import partial
 
 import torch
 
+from bench.timing import medians
 from examples.panda_reach import panda_fabric
 from torchfabrics.components import Spheres
 from torchfabrics.robots import CollisionSpheres, Robot, load_panda
@@ -33,21 +32,9 @@ OBSTACLES = (
 
 
 def median_seconds(fn, seconds: float) -> float:
-    """Median thread CPU time of ``fn()`` over repeats filling about ``seconds`` (at least 5).
-
-    CPU time, not wall time: the benchmark box is shared, and with one torch thread the CPU time a call uses is
-    what it would take on an idle core (wall time adds whatever other processes take).
-    """
-    fn()
-    start = time.thread_time()
-    fn()
-    once = max(time.thread_time() - start, 1e-6)
-    times = []
-    for _ in range(max(5, int(seconds / once))):
-        start = time.thread_time()
-        fn()
-        times.append(time.thread_time() - start)
-    return statistics.median(times)
+    """Median thread CPU time of ``fn()``: the box is shared, and with one torch thread the CPU time a call uses
+    is what it would take on an idle core (wall time adds whatever other processes take)."""
+    return medians(fn, seconds)[1]
 
 
 def states(robot, B: int, dtype=torch.float32, seed: int = 0):

@@ -17,33 +17,18 @@ from __future__ import annotations
 
 import argparse
 import statistics
-import time
 
 import torch
 from torch import Tensor
 
 import torchfabrics as tf
+from bench.timing import medians
 from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, RBFWeight, SphereObstacles, Spheres, attractor
 from torchfabrics.maps import Jacobians
 
 SIZES = (1, 64, 1024, 4096)
 DTYPES = (torch.float32, torch.float64)
 CENTERS = ((-1.0, 0.0), (0.0, -1.5), (-2.0, -2.0), (1.0, -2.5), (-2.5, 0.5), (0.5, 1.0))  # 3 or 6 obstacles
-
-
-def medians(fn, seconds: float) -> tuple[float, float]:
-    """Median (wall, thread CPU) seconds of ``fn()`` over repeats filling about ``seconds`` (at least 5)."""
-    fn()
-    start = time.perf_counter()
-    fn()
-    reps = max(5, int(seconds / max(time.perf_counter() - start, 1e-6)))
-    wall, cpu = [], []
-    for _ in range(reps):
-        w, c = time.perf_counter(), time.thread_time()
-        fn()
-        cpu.append(time.thread_time() - c)
-        wall.append(time.perf_counter() - w)
-    return statistics.median(wall), statistics.median(cpu)
 
 
 def point_mass(obstacles: int = 3) -> tuple[tf.Fabric, callable]:

@@ -71,6 +71,21 @@ class Adversary:
         return torch.where(plan < 3, aimed, noise)
 
 
+def mixed(num_envs: int, seed: int = 0):
+    """The guarantee harness's policy mix: a third of the envs uniform, a third bang-bang (action-box corners),
+    a third ``Adversary`` (targets inside obstacles, beyond the limit corners, far away, switching)."""
+    adversary = Adversary(num_envs, seed)
+    gen = torch.Generator().manual_seed(seed)
+    third = torch.arange(num_envs) % 3
+
+    def policy(task: FabricTask, state: State) -> Tensor:
+        a = adversary(task, state)
+        a = torch.where((third == 0)[:, None], uniform(task, state, gen), a)
+        return torch.where((third == 1)[:, None], bang_bang(task, state, gen), a)
+
+    return policy
+
+
 def waypoint(
     task: FabricTask,
     state: State,

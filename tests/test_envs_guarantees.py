@@ -3,29 +3,13 @@ action comes to rest; the same harness in acceleration mode does violate (so the
 
 import numpy as np
 import pytest
-import torch
 
 from torchfabrics.envs import PlanarArmVectorEnv, PointMassVectorEnv
 from torchfabrics.envs.harness import stress
-from torchfabrics.envs.policies import Adversary, bang_bang, uniform
+from torchfabrics.envs.policies import mixed
 
 # (vector env, num_envs, vector steps): >= 1e5 env steps per policy mix and env
 CASES = [(PointMassVectorEnv, 1024, 100), (PlanarArmVectorEnv, 512, 200)]
-
-
-def mixed(num_envs: int, seed: int):
-    """A third of the envs uniform, a third bang-bang (action-box corners), a third adversarial
-    (targets inside obstacles, beyond the limit corners, far away, switching)."""
-    adversary = Adversary(num_envs, seed)
-    gen = torch.Generator().manual_seed(seed)
-    third = torch.arange(num_envs) % 3
-
-    def policy(task, state):
-        a = adversary(task, state)
-        a = torch.where((third == 0)[:, None], uniform(task, state, gen), a)
-        return torch.where((third == 1)[:, None], bang_bang(task, state, gen), a)
-
-    return policy
 
 
 @pytest.mark.parametrize(("env_class", "num_envs", "steps"), CASES, ids=["PointMass", "PlanarArm"])

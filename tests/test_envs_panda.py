@@ -6,14 +6,13 @@ distances the fabric's barriers keep positive; the sampler's scenes are collisio
 import numpy as np
 import pytest
 import torch
-from test_envs_guarantees import mixed
 
 from torchfabrics.components import SelfCollisionDistance, SphereDistance, Spheres
 from torchfabrics.envs import PandaReachEnv, PandaReachTask, PandaReachVectorEnv
 from torchfabrics.envs.core import Scene, State, tree_take
 from torchfabrics.envs.harness import first_episode_success, stress
 from torchfabrics.envs.panda_reach import WALL, lift_detour
-from torchfabrics.envs.policies import greedy, target_action
+from torchfabrics.envs.policies import greedy, mixed, target_action
 from torchfabrics.envs.rng import episode_key, uniform
 
 

@@ -1,0 +1,51 @@
+"""Report: the fabric's guarantees and the greedy baseline per env, as the README's Markdown table.
+
+The same runs as ``tests/test_envs_guarantees.py``, ``tests/test_envs_baselines.py`` and ``tests/test_envs_panda.py``
+(which assert on them): >= 1e5 env steps of mixed uniform, bang-bang and adversarial actions in potential mode
+and a quarter of that in acceleration mode (``envs.policies.mixed``); the first episodes of seeds 11.. under the
+greedy policy (target = goal) and, on trap scenes only, under a scripted detour.
+
+    python -m bench.bench_guarantees
+"""
+
+from __future__ import annotations
+
+import functools
+
+import torch
+
+from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv
+from torchfabrics.envs.harness import first_episode_success, stress
+from torchfabrics.envs.panda_reach import lift_detour
+from torchfabrics.envs.policies import greedy, mixed, waypoint
+
+# env: (vector env, stress num_envs, stress vector steps, baseline num_envs, detour policy)
+CASES = {
+    "PointMass-v0": (PointMassVectorEnv, 1024, 100, 1024, waypoint),
+    "PlanarArm-v0": (PlanarArmVectorEnv, 512, 200, 256, functools.partial(waypoint, prefer=(0.0, 1.0))),
+    "PandaReach-v0": (PandaReachVectorEnv, 1024, 100, 256, lift_detour),
+}
+
+
+def main() -> None:
+    torch.set_num_threads(1)
+    columns = ["env", "steps (potential)", "violations / fabric raises", "min clearance / limit margin"]
+    columns += ["steps (acceleration)", "violating steps (acceleration)", "greedy success", "greedy on traps"]
+    print("| " + " | ".join([*columns, "scripted detour on traps"]) + " |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
+    for name, (env_class, n, steps, n_base, detour) in CASES.items():
+        fabric = stress(env_class(num_envs=n), mixed(n, seed=1), steps, seed=3)
+        raw = stress(env_class(num_envs=n, action_mode="acceleration"), mixed(n, seed=1), steps // 4, seed=3)
+        success, trap = first_episode_success(env_class(num_envs=n_base), greedy, seed=11)
+        solved, _ = first_episode_success(env_class(num_envs=n_base, trap_fraction=1.0), detour, seed=11)
+        print(
+            f"| {name} | {fabric.steps:,} | {fabric.violations} / {fabric.raises} | "
+            f"{fabric.min_clearance:.3g} / {fabric.min_limit_margin:.3g} | {raw.steps:,} | "
+            f"{raw.violations:,} ({100 * raw.violations / raw.steps:.1f} %) | {100 * success.mean():.1f} % | "
+            f"{100 * success[trap].mean():.1f} % | {100 * solved.mean():.1f} % |",
+            flush=True,
+        )
+
+
+if __name__ == "__main__":
+    main()
