@@ -61,19 +61,35 @@ class TaskMap(nn.Module):
 
     def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
         """x, xd = J qd, Jdot qd and J as a structured ``Jacobian`` (what a fabric pulls specs back with),
-        memoised per call in ``cache``. The default wraps ``evaluate``'s dense J; maps with structure override it."""
+        memoised per call in ``cache``; maps with structure override ``_linearize``."""
         key = ("linearize", id(self))
         if cache is not None and key in cache:
             return cache[key]
-        x, J, Jdqd = self.evaluate(q, qd, inputs, cache)
-        out = Linearization(x, mv(J, qd), Jdqd, DenseJacobian(J))
+        out = self._linearize(q, qd, inputs, cache)
         if cache is not None:
             cache[key] = out
         return out
 
+    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
+        """``linearize`` without the memo; the default wraps ``evaluate``'s dense J."""
+        x, J, Jdqd = self.evaluate(q, qd, inputs, cache)
+        return Linearization(x, mv(J, qd), Jdqd, DenseJacobian(J))
+
     def __matmul__(self, inner: TaskMap) -> Compose:
         """``outer @ inner`` is the composition x = outer(inner(q))."""
         return Compose(self, inner)
+
+
+class StructuredMap(TaskMap):
+    """A map that computes its structured ``Linearization`` directly (``_linearize``); ``evaluate`` and
+    ``jacobians`` give its dense form."""
+
+    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
+        x, _, Jdqd, J = self.linearize(q, qd, inputs, cache)
+        return x, J.dense(), Jdqd
+
+    def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
+        return self.evaluate(q, qd, inputs)
 
 
 class Identity(TaskMap):
@@ -87,7 +103,7 @@ class Identity(TaskMap):
         eye = torch.eye(n, dtype=q.dtype, device=q.device).expand(B, n, n)
         return q, eye, torch.zeros_like(q)
 
-    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
         return Linearization(q, qd, torch.zeros_like(q), IdentityJacobian(q))
 
 
@@ -117,17 +133,11 @@ class Compose(TaskMap):
     def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
         return self.evaluate(q, qd, inputs)
 
-    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
         """The tree edge outer -> inner: specs are pulled to the inner map's space first (``ChainJacobian``)."""
-        key = ("linearize", id(self))
-        if cache is not None and key in cache:
-            return cache[key]
         y, yd, Jidqd, Ji = self.inner.linearize(q, qd, inputs, cache)
         x, xd, Jodyd, Jo = self.outer.linearize(y, yd, inputs, None)
-        out = Linearization(x, xd, Jo.apply(Jidqd) + Jodyd, chain(Jo, Ji))
-        if cache is not None:
-            cache[key] = out
-        return out
+        return Linearization(x, xd, Jo.apply(Jidqd) + Jodyd, chain(Jo, Ji))
 
 
 class Function(TaskMap):

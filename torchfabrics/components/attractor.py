@@ -39,16 +39,10 @@ class GoalOffset(TaskMap):
         eye = torch.eye(d, dtype=y.dtype, device=y.device).expand(B, d, d)
         return self(y, **inputs), eye, torch.zeros_like(y)
 
-    def linearize(self, y: Tensor, yd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+    def _linearize(self, y: Tensor, yd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
         """J = I: the goal offset adds no tree edge."""
-        key = ("linearize", id(self))
-        if cache is not None and key in cache:
-            return cache[key]
         x = self(y, **{k: inputs[k] for k in self.inputs})
-        out = Linearization(x, yd, torch.zeros_like(y), IdentityJacobian(y))
-        if cache is not None:
-            cache[key] = out
-        return out
+        return Linearization(x, yd, torch.zeros_like(y), IdentityJacobian(y))
 
 
 class RBFWeight(Potential):

@@ -45,7 +45,7 @@ class LimitMargins(TaskMap):
         J = self.sign.to(q).expand(q.shape[0], *self.sign.shape)
         return self(q), J, torch.zeros(q.shape[0], J.shape[1], dtype=q.dtype, device=q.device)
 
-    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
+    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
         """The constant J = [-I; I] as a ``ConstantJacobian``: its pullback is one product for the whole batch."""
         check_tensor(q, "q", ("B", self.lower.numel()), finite=False)
         J = ConstantJacobian(self.sign.to(q), self.outer.to(q), q.shape[0])

@@ -13,7 +13,7 @@ from torch import Tensor
 
 from .._checks import check_tensor, data_checks
 from ..jacobian import Linearization, PointRows, chain
-from ..maps import Identity, Jacobians, TaskMap
+from ..maps import Identity, Jacobians, StructuredMap, TaskMap
 from .barrier import BarrierLeaf
 
 
@@ -46,7 +46,7 @@ class Spheres:
         return torch.where(self.active[:, None], d, torch.full_like(d, float("inf")))
 
 
-class SphereDistance(TaskMap):
+class SphereDistance(StructuredMap):
     """x_pk = |y_p - c_k| / r_k - 1 (eq. 139) for the P points y = points(q) (B, P*d): (B, P*K).
 
     ``radii`` (P,) makes the points spheres (e.g. a robot's collision spheres):
@@ -74,21 +74,11 @@ class SphereDistance(TaskMap):
     def forward(self, q: Tensor, obstacles: Spheres) -> Tensor:
         return self.linearize(q, torch.zeros_like(q), {"obstacles": obstacles}).x
 
-    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
-        x, _, Jdqd, J = self.linearize(q, qd, inputs, cache)
-        return x, J.dense(), Jdqd
-
     def jacobians(self, q: Tensor, qd: Tensor, obstacles: Spheres) -> Jacobians:
         return self.evaluate(q, qd, {"obstacles": obstacles})
 
-    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
-        key = ("linearize", id(self))
-        if cache is not None and key in cache:
-            return cache[key]
-        out = self._distances(self.points.linearize(q, qd, inputs, cache), inputs["obstacles"])
-        if cache is not None:
-            cache[key] = out
-        return out
+    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
+        return self._distances(self.points.linearize(q, qd, inputs, cache), inputs["obstacles"])
 
     def _distances(self, points: Linearization, obs: Spheres) -> Linearization:
         if not isinstance(obs, Spheres):

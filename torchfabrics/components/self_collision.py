@@ -7,11 +7,11 @@ from torch import Tensor
 
 from .._checks import data_checks
 from ..jacobian import DenseJacobian, Linearization
-from ..maps import Jacobians, TaskMap
+from ..maps import StructuredMap, TaskMap
 from .barrier import BarrierLeaf
 
 
-class SelfCollisionDistance(TaskMap):
+class SelfCollisionDistance(StructuredMap):
     """x_c = |y_i - y_j| / (r_i + r_j) - 1 for the C sphere pairs (i, j) = ``pairs[c]``: (B, C).
 
     ``points`` maps q to the S sphere centers (B, dim * S) (e.g. ``robot.collision_points()``), ``radii`` (S,)
@@ -40,17 +40,7 @@ class SelfCollisionDistance(TaskMap):
     def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
         return self.linearize(q, torch.zeros_like(q), inputs).x
 
-    def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
-        return self.evaluate(q, qd, inputs)
-
-    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
-        x, _, Jdqd, J = self.linearize(q, qd, inputs, cache)
-        return x, J.dense(), Jdqd
-
-    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
-        key = ("linearize", id(self))
-        if cache is not None and key in cache:
-            return cache[key]
+    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
         y, yd, Jydqd, Jy = self.points.linearize(q, qd, inputs, cache)  # (B, dS) each and the points' Jacobian
         B, n, d = q.shape[0], q.shape[-1], self.dim
         if y.shape[-1] != d * self.S:
@@ -76,10 +66,7 @@ class SelfCollisionDistance(TaskMap):
             J = torch.einsum("dcb,bcdn->bcn", u, dJ)
         uv = (u * vel).sum(0)  # xd (C, B)
         Jdqd = ((vel * vel).sum(0) * scale * scale - uv * uv) / (rho * scale) + (u * curv).sum(0)
-        out = Linearization(x.T.contiguous(), uv.T.contiguous(), Jdqd.T.contiguous(), DenseJacobian(J))
-        if cache is not None:
-            cache[key] = out
-        return out
+        return Linearization(x.T.contiguous(), uv.T.contiguous(), Jdqd.T.contiguous(), DenseJacobian(J))
 
 
 class SelfCollision(BarrierLeaf):

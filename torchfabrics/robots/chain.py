@@ -24,7 +24,7 @@ from torch import Tensor
 
 from .._checks import check_tensor
 from ..jacobian import DenseJacobian, Linearization
-from ..maps import Jacobians, TaskMap
+from ..maps import StructuredMap
 
 
 class _Constants:
@@ -159,7 +159,7 @@ class KinematicChain:
         return LinkPoints(self, links, offsets)
 
 
-class LinkPoints(TaskMap):
+class LinkPoints(StructuredMap):
     """Points rigidly attached to links of a ``KinematicChain``: x (B, 3P), point p = ``offsets[p]`` (in the
     frame of ``links[p]``), with analytic J (B, 3P, n) and Jdot qd (B, 3P) (see the module docstring)."""
 
@@ -189,20 +189,10 @@ class LinkPoints(TaskMap):
     def _positions(self, T: Tensor, k: SimpleNamespace) -> Tensor:
         return (T[:, :3].index_select(0, k.frames) * k.local).sum(2)  # (P, 3, B)
 
-    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
-        """``jacobians``, sharing the chain's ``motion`` with every other point map of the same chain in ``cache``."""
-        x, _, Jdqd, J = self.linearize(q, qd, inputs, cache)
-        return x, J.dense(), Jdqd
-
-    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
-        """x, the point velocities xd (from the frame velocities, no product with J), Jdot qd and the dense J."""
-        key = ("linearize", id(self))
-        if cache is not None and key in cache:
-            return cache[key]
-        out = self._linearization(self._motion(q, qd, cache), q)
-        if cache is not None:
-            cache[key] = out
-        return out
+    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
+        """x, the point velocities xd (from the frame velocities, no product with J), Jdot qd and the dense J,
+        sharing the chain's ``motion`` with every other point map of the same chain in ``cache``."""
+        return self._linearization(self._motion(q, qd, cache), q)
 
     def _motion(self, q: Tensor, qd: Tensor, cache: dict | None) -> Motion:
         key = ("motion", id(self.chain))
@@ -224,10 +214,6 @@ class LinkPoints(TaskMap):
         k, twists = self._k.like(q), self._motion(q, qd, cache).twists  # (B, 6, n)
         mask = k.joint_mask[index] if minus is None else k.joint_mask[index] - k.joint_mask[minus]  # (R, n)
         return (torch.cat([_cross(y, u, 0), u]).permute(1, 2, 0) @ twists) * mask  # (B, R, 6) @ (B, 6, n)
-
-    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
-        x, _, Jdqd, J = self._linearization(self.chain.motion(q, qd), q)
-        return x, J.dense(), Jdqd
 
     def _linearization(self, m: Motion, q: Tensor) -> Linearization:
         k, B, P, n = self._k.like(q), q.shape[0], len(self.links), self.chain.n
