@@ -7,6 +7,7 @@ Arrays in and out are numpy (float32, or float64 with ``dtype=torch.float64``).
 
 from __future__ import annotations
 
+import numbers
 from typing import Any
 
 import gymnasium as gym
@@ -39,8 +40,22 @@ def _numpy_info(info: dict, index: int | None = None) -> dict:
     return out
 
 
+SEED_LIMIT = 2**63  # seeds are ints in [0, 2**63): the int64 keys of envs.rng (and gymnasium's seeds are >= 0)
+
+
 def _random_seed(rng: np.random.Generator) -> int:
     return int(rng.integers(0, 2**62))
+
+
+def check_seed(seed: object, name: str = "seed", count: int = 1) -> int:
+    """An int (or numpy integer; not a bool) in [0, 2**63 - count + 1): ``count`` consecutive seeds from it fit."""
+    if isinstance(seed, bool) or not isinstance(seed, numbers.Integral):
+        raise TypeError(f"{name} must be an int in [0, 2**63); got {seed!r} ({type(seed).__name__})")
+    seed = int(seed)
+    if not 0 <= seed <= SEED_LIMIT - count:
+        limit = "2**63" if count == 1 else f"2**63 - {count - 1} (num_envs = {count} consecutive seeds)"
+        raise ValueError(f"{name} must be an int in [0, {limit}); got {seed}")
+    return seed
 
 
 class FabricEnv(gym.Env):
@@ -67,15 +82,17 @@ class FabricEnv(gym.Env):
         self._state = None
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
+        # validate and reset first, then commit: a raising reset leaves the seed, episode counter and state as they were
         if seed is not None:
-            self._seed, self._episode = int(seed), 0
+            new_seed, episode = check_seed(seed), 0
         elif self._seed is None:
-            self._seed, self._episode = _random_seed(self.np_random), 0
+            new_seed, episode = _random_seed(self.np_random), 0
         else:
-            self._episode += 1
-        key = episode_key(torch.tensor([self._seed]), torch.tensor([self._episode])).to(self.task.device)
-        self._state, obs = self.task.reset(key, options)
+            new_seed, episode = self._seed, self._episode + 1
+        key = episode_key(torch.tensor([new_seed]), torch.tensor([episode])).to(self.task.device)
+        state, obs = self.task.reset(key, options)
+        super().reset(seed=seed)
+        self._seed, self._episode, self._state = new_seed, episode, state
         return obs[0].cpu().numpy(), {}
 
     def step(self, action):
@@ -123,8 +140,11 @@ class FabricVectorEnv(VectorEnv):
         compile: bool = False,
         **config: Any,
     ):
-        if not isinstance(num_envs, int) or num_envs < 1:
-            raise ValueError(f"num_envs must be a positive integer; got {num_envs!r}")
+        if isinstance(num_envs, bool) or not isinstance(num_envs, numbers.Integral):
+            raise TypeError(f"num_envs must be a positive integer; got {num_envs!r} ({type(num_envs).__name__})")
+        if num_envs < 1:
+            raise ValueError(f"num_envs must be a positive integer (no empty vector env); got {num_envs!r}")
+        num_envs = int(num_envs)
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"render_mode must be None or one of {self.metadata['render_modes']}; got {render_mode!r}")
         if max_episode_steps is not None:
@@ -143,44 +163,53 @@ class FabricVectorEnv(VectorEnv):
         self._step = CompiledStep(self.task) if compile else self.task.step
 
     def reset(self, *, seed: int | list[int] | None = None, options: dict | None = None):
-        """Reset every sub-env. ``seed``: an int s (sub-env i gets s + i) or one int per sub-env."""
-        super().reset(seed=seed if isinstance(seed, int) or seed is None else None)
-        device = self.task.device
+        """Reset every sub-env. ``seed``: an int s in [0, 2**63 - num_envs] (sub-env i gets s + i) or one int in
+        [0, 2**63) per sub-env. A raising reset (a bad seed or option) leaves seeds, counters and state as they were."""
+        device, given = self.task.device, seed
         if seed is None and self._state is None:
             seed = _random_seed(self.np_random)
-        if isinstance(seed, int):
-            self._seeds = seed + torch.arange(self.num_envs, dtype=torch.int64, device=device)
-            self._episodes.zero_()
+        if isinstance(seed, numbers.Integral) and not isinstance(seed, bool):
+            first = check_seed(seed, count=self.num_envs)
+            seeds = first + torch.arange(self.num_envs, dtype=torch.int64, device=device)
+            episodes = torch.zeros_like(self._episodes)
         elif seed is not None:
+            if isinstance(seed, str | bytes | bool) or not hasattr(seed, "__len__"):
+                raise TypeError(f"seed must be None, an int or a list of {self.num_envs} ints; got {seed!r}")
             if len(seed) != self.num_envs:
                 raise ValueError(f"seed must be an int or a list of {self.num_envs} ints; got {len(seed)} seeds")
-            self._seeds = torch.as_tensor(seed, dtype=torch.int64, device=device)
-            self._episodes.zero_()
+            values = [check_seed(s, f"seed[{i}]") for i, s in enumerate(seed)]
+            seeds = torch.tensor(values, dtype=torch.int64, device=device)
+            episodes = torch.zeros_like(self._episodes)
         else:
-            self._episodes += 1
-        self._steps.zero_()
-        self._state, obs = self.task.reset(episode_key(self._seeds, self._episodes), options)
+            seeds, episodes = self._seeds, self._episodes + 1
+        state, obs = self.task.reset(episode_key(seeds, episodes), options)
+        super().reset(seed=given if isinstance(given, numbers.Integral) and not isinstance(given, bool) else None)
+        self._seeds, self._episodes, self._state = seeds, episodes, state
+        self._steps = torch.zeros_like(self._steps)
         return obs.cpu().numpy(), {}
 
     def step(self, actions):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         a = torch.as_tensor(np.asarray(actions, dtype=np.float64), dtype=self.task.dtype, device=self.task.device)
-        self._state, obs, reward, terminated, info = self._step(self._state, a)
-        self._steps += 1
-        truncated = (self._steps >= self.max_episode_steps) & ~terminated
+        # the step and any autoreset are computed first and committed together: if either raises, the state and
+        # the step / episode counters are those before the call
+        state, obs, reward, terminated, info = self._step(self._state, a)
+        steps, episodes = self._steps + 1, self._episodes
+        truncated = (steps >= self.max_episode_steps) & ~terminated
         done = terminated | truncated
         infos = _numpy_info(info)
         if bool(done.any()):
             index = torch.nonzero(done).flatten()
             final = torch.zeros_like(obs)
             final[index] = obs[index]
-            self._episodes[index] += 1
-            self._steps[index] = 0
-            fresh, fresh_obs = self.task.reset(episode_key(self._seeds[index], self._episodes[index]))
-            self._state = tree_put(self._state, index, fresh)
+            episodes = episodes.index_put((index,), episodes[index] + 1)
+            steps = steps.index_put((index,), torch.zeros_like(index))
+            fresh, fresh_obs = self.task.reset(episode_key(self._seeds[index], episodes[index]))
+            state = tree_put(state, index, fresh)
             obs = obs.index_put((index,), fresh_obs)
             infos["final_obs"], infos["_final_obs"] = final.cpu().numpy(), done.cpu().numpy()
+        self._state, self._steps, self._episodes = state, steps, episodes
         return obs.cpu().numpy(), reward.cpu().numpy(), terminated.cpu().numpy(), truncated.cpu().numpy(), infos
 
     def render(self):

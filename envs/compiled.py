@@ -1,16 +1,15 @@
 """An opt-in ``torch.compile``d env step for a fixed batch: the same results as ``FabricTask.step``, faster.
 
 ``torch.compile`` fuses the fabric's chains of small elementwise ops (its eager cost is memory traffic and
-per-op overhead). The fabric's value checks (NaN/inf, states inside limits and obstacles, singular metrics)
-would each break the compiled graph, so the compiled region runs without them (``torchfabrics._checks.unchecked``)
-and the checks move to its edges: the action is checked before (``check_action``), and after the step one
-test covers what the eager fabric checks: every result is finite and every state the fabric evaluated (the
-substeps' start states) keeps a clearance and limit margin above ``tolerance``. If that test fails, the step
-is recomputed eagerly, which raises exactly the eager error (or, inside the tolerance, returns the eager
-result). So a compiled step returns what the eager step returns, up to floating-point rounding.
+per-op overhead). The compiled region is ``FabricTask.advance(fast=True)``: every substep taken whole, with the
+safe step's acceptance test (barrier distances keep their fraction, energy does not rise, all finite) but no
+retry, and without the fabric's value checks (each would break the graph). Where every row passed every test,
+that *is* the safe step's result; otherwise the step is recomputed eagerly (``FabricTask.step``), which substeps
+the rows that need it and raises what the eager step raises. So a compiled step returns what the eager step
+returns, up to floating-point rounding.
 
 Compiling costs tens of seconds per batch size (cached per process); ``euler`` and ``semi_implicit``
-integrators only (an RK4 step also evaluates the fabric at intermediate stage states that are not measured).
+integrators only (RK4's stage evaluations make the graph several times larger for little gain).
 """
 
 from __future__ import annotations
@@ -28,25 +27,23 @@ COMPILABLE_METHODS = ("euler", "semi_implicit")
 
 
 def _flat_advance(task: FabricTask, q, qd, goal, centers, radii, mask, hold, a, clipped) -> tuple:
-    """``task.advance`` with the audit, on flat tensors (what the compiled region takes and returns)."""
+    """``task.advance(fast=True)`` on flat tensors (what the compiled region takes and returns)."""
     state = State(q, qd, Scene(goal, centers, radii, mask), hold)
-    new, obs, reward, terminated, info, audit = task.advance(state, a, clipped, audit=True)
-    return new.q, new.qd, new.hold, obs, reward, terminated, info, audit
+    new, obs, reward, terminated, info, whole = task.advance(state, a, clipped, fast=True)
+    return new.q, new.qd, new.hold, obs, reward, terminated, info, whole
 
 
 class CompiledStep:
     """``step(state, action)`` of ``task`` with its tensor math compiled once for the batch size in use.
 
-    ``tolerance``: states evaluated by the fabric closer than this to an obstacle or a limit (m or rad) are
-    recomputed eagerly, so the eager checks decide there.
     """
 
-    def __init__(self, task: FabricTask, tolerance: float = 1e-4):
+    def __init__(self, task: FabricTask):
         if task.config.method not in COMPILABLE_METHODS:
             raise ValueError(
                 f"a compiled step needs method in {list(COMPILABLE_METHODS)}; the task uses {task.config.method!r}"
             )
-        self.task, self.tolerance = task, float(tolerance)
+        self.task = task
         # torch.compile caches graphs per code object, guarded on the task: with one shared code object every
         # CompiledStep in the process would add guards to one cache, until its recompile limit (8) fails.
         # A copy of the code object per instance gives each its own cache.
@@ -63,10 +60,10 @@ class CompiledStep:
         a, clipped = self.task.check_action(action, state.q.shape[0])
         scene = state.scene
         with torch.no_grad(), unchecked():
-            q, qd, hold, obs, reward, terminated, info, audit = self._advance(
+            q, qd, hold, obs, reward, terminated, info, whole = self._advance(
                 self.task, state.q, state.qd, scene.goal, scene.centers, scene.radii, scene.mask, state.hold, a, clipped
             )
         finite = torch.isfinite(torch.cat([q, qd, obs, reward[:, None], info["energy"][:, None]], -1)).all()
-        if not bool(finite & (audit > self.tolerance).all()):
-            return self.task.step(state, action)  # the eager step raises as the eager fabric does
+        if not bool(finite & whole.all()):
+            return self.task.step(state, action)  # the eager safe step substeps the rows that need it
         return State(q, qd, scene, hold), obs, reward, terminated, info

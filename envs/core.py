@@ -8,7 +8,7 @@ One env step, for a batch of B states and actions a (B, A) in [-1, 1]:
 
     "potential"     target = clamp(goal + target_scale * a, workspace);  qdd = fabric(q, qd, goal=target, obstacles)
     "acceleration"  qdd = accel_scale * a  (no fabric: the baseline)
-    then ``substeps`` integrator steps of ``dt``; clearance and limit margins are measured after every substep.
+    then ``substeps`` safe integrator steps of ``dt`` (``torchfabrics.integrate``); clearance and limit margins are measured after every substep.
 """
 
 from __future__ import annotations
@@ -21,6 +21,8 @@ from torch import Tensor
 
 import torchfabrics as tf
 from torchfabrics.components import BarrierLeaf, BarrierPotential, Spheres
+
+from torchfabrics.integrate import INTEGRATORS, Safety, evaluate, propose, safe_step
 
 from .rng import uniform
 
@@ -86,18 +88,50 @@ class TaskConfig:
     max_episode_steps: int = 100  # truncation (gymnasium TimeLimit / vector env counter)
 
     def __post_init__(self) -> None:
-        for name in ("dt", "target_scale", "accel_scale", "speed_scale", "success_radius"):
-            tf._checks.check_positive(getattr(self, name), name)
-        for name in ("success_bonus", "collision_penalty"):
-            tf._checks.check_positive(getattr(self, name), name, allow_zero=True)
-        for name in ("substeps", "hold_steps", "max_episode_steps"):
-            v = getattr(self, name)
-            if not isinstance(v, int) or isinstance(v, bool) or v < 1:
-                raise ValueError(f"{name} must be a positive integer; got {v!r}")
-        if self.method not in tf.INTEGRATORS:
+        """Every field checked for type, finiteness and range; errors name the field (robots' configs add theirs
+        with ``self.check_fields``)."""
+        check_fields(
+            self,
+            positive=("dt", "target_scale", "accel_scale", "speed_scale", "success_radius"),
+            non_negative=("success_bonus", "collision_penalty"),
+            counts=("substeps", "hold_steps", "max_episode_steps"),
+        )
+        if not isinstance(self.method, str) or self.method not in tf.INTEGRATORS:
             raise ValueError(f"method must be one of {sorted(tf.INTEGRATORS)}; got {self.method!r}")
-        if not 0.0 <= float(self.trap_fraction) <= 1.0:
+        if not 0.0 <= tf._checks.check_real(self.trap_fraction, "trap_fraction") <= 1.0:
             raise ValueError(f"trap_fraction must be in [0, 1]; got {self.trap_fraction}")
+
+    def check_fields(self, **groups) -> None:
+        """``check_fields(self, **groups)``, for the robots' configs' ``__post_init__``."""
+        check_fields(self, **groups)
+
+
+def check_fields(
+    config,
+    positive=(),
+    non_negative=(),
+    counts=(),
+    ranges=(),
+    positive_ranges=(),
+) -> None:
+    """Check the named fields of a config dataclass, each error naming its field: ``positive`` finite numbers
+    > 0, ``non_negative`` >= 0, ``counts`` integers >= 1, ``ranges`` (lo, hi) with 0 <= lo <= hi and
+    ``positive_ranges`` (lo, hi) with 0 < lo <= hi. Bools and strings are not numbers (TypeError)."""
+    checks = tf._checks
+    for name in positive:
+        checks.check_positive(getattr(config, name), name)
+    for name in non_negative:
+        checks.check_positive(getattr(config, name), name, allow_zero=True)
+    for name in counts:
+        value = getattr(config, name)
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise TypeError(f"{name} must be a positive integer; got {value!r} ({type(value).__name__})")
+        if value < 1:
+            raise ValueError(f"{name} must be a positive integer; got {value!r}")
+    for name in ranges:
+        checks.check_interval(getattr(config, name), name, low=0.0)
+    for name in positive_ranges:
+        checks.check_interval(getattr(config, name), name, low=0.0, open_low=True)
 
 
 def rest_barriers(leaves: list[BarrierLeaf], a1: float) -> list[tf.Forcing]:
@@ -175,6 +209,7 @@ class FabricTask:
             raise TypeError(f"dtype must be torch.float32 or torch.float64; got {dtype}")
         self.action_mode, self.dtype, self.device = action_mode, dtype, torch.device(device)
         self.config = make_config(self.config_class, config)
+        self.safety = Safety()
         self.setup()
         self.fabric = self.build_fabric().to(dtype=dtype, device=self.device)
 
@@ -253,40 +288,46 @@ class FabricTask:
         a, clipped = self.check_action(action, state.q.shape[0])
         return self.advance(state, a, clipped)[:5]
 
-    def advance(self, state: State, a: Tensor, clipped: Tensor, audit: bool = False) -> tuple:
+    def advance(self, state: State, a: Tensor, clipped: Tensor, fast: bool = False) -> tuple:
         """``step`` after the action check: a (B, A) in [-1, 1], clipped (B,) bool. Returns ``step``'s five values
-        and, if ``audit``, the smallest clearance or limit margin (B,) over the states the fabric evaluated (the
-        substeps' start states; else None), with which a compiled step finds where the eager fabric would raise."""
+        and whether every row took each substep whole (B,) bool.
+
+        Each substep is a safe step (``torchfabrics.integrate.safe_step``: barrier distances stay positive, energy
+        does not rise; rows near a boundary substep further, info ``"substeps"``, ``"stalled"``). ``fast=True``
+        takes every substep whole without retrying (pure tensor code, what the compiled step runs): its result
+        equals the safe step's exactly where the returned flag is True."""
         cfg, scene, q, qd = self.config, state.scene, state.q, state.qd
         spheres = Spheres(scene.centers, scene.radii, scene.mask)
+        B = q.shape[0]
+        substeps = torch.zeros(B, dtype=torch.int64, device=q.device)
+        stalled = torch.zeros(B, dtype=torch.bool, device=q.device)
+        whole = torch.ones(B, dtype=torch.bool, device=q.device)
         if self.action_mode == "potential":
             target = scene.goal + cfg.target_scale * a
             target = torch.maximum(torch.minimum(target, self.workspace_hi), self.workspace_lo)
             inputs = {"goal": target, "obstacles": spheres}
-            qdd0, fabric_info = self.fabric(q, qd, return_info=True, **inputs)
-            energy = fabric_info.energy + fabric_info.potential  # He + psi at the step's start state
-            first = [qdd0]  # every integrator evaluates (q, qd) first: reuse that evaluation once
-
-            def accel(q_: Tensor, qd_: Tensor, **inputs_: Tensor) -> Tensor:
-                return first.pop() if first else self.fabric(q_, qd_, **inputs_)
-
+            first = evaluate(self.fabric, q, qd, inputs)
+            energy = first.energy  # He + psi at the step's start state
         else:
             target, inputs, qdd = scene.goal, {}, cfg.accel_scale * a
-
-            def accel(q: Tensor, qd: Tensor) -> Tensor:
-                return qdd
-
             energy = 0.5 * (qd * qd).sum(-1)
         clearance = margin = None  # the start state was measured by the previous step (or reset)
-        audit = torch.minimum(self.clearance(q, scene), self.limit_margin(q)) if audit else None
         for k in range(cfg.substeps):
-            q, qd = tf.step(accel, q, qd, cfg.dt, cfg.method, **inputs)
+            if self.action_mode != "potential":
+                q, qd = INTEGRATORS[cfg.method](lambda *_: qdd, q, qd, cfg.dt, {}, qdd)
+                substeps = substeps + 1
+            elif fast:
+                h = torch.full((B,), cfg.dt, dtype=q.dtype, device=q.device)
+                q, qd, first, ok = propose(self.fabric, q, qd, h, cfg.method, first, inputs, self.safety)
+                whole, substeps = whole & ok, substeps + 1
+            else:
+                q, qd, first, report = safe_step(self.fabric, q, qd, cfg.dt, cfg.method, self.safety, first, **inputs)
+                substeps, stalled = substeps + report.substeps, stalled | report.stalled
+                whole = whole & (report.substeps == 1) & (report.rejected == 0)
             points, ee = self.kinematics(q) if k == cfg.substeps - 1 else (self.body_points(q), None)
             c, m = self.clearance(q, scene, points), self.limit_margin(q)
             clearance = c if clearance is None else torch.minimum(clearance, c)
             margin = m if margin is None else torch.minimum(margin, m)
-            if audit is not None and k < cfg.substeps - 1:
-                audit = torch.minimum(audit, torch.minimum(c, m))
         distance = self._distance(q, scene, ee)
         hold = torch.where(distance < cfg.success_radius, state.hold + 1, torch.zeros_like(state.hold))
         success = hold >= cfg.hold_steps
@@ -308,8 +349,10 @@ class FabricTask:
             "distance": distance,
             "target": target,
             "action_clipped": clipped,
+            "substeps": substeps,
+            "stalled": stalled,
         }
-        return new, self.observe(new, ee), reward, success | violation, info, audit
+        return new, self.observe(new, ee), reward, success | violation, info, whole
 
     def check_action(self, action: Tensor, batch: int) -> tuple[Tensor, Tensor]:
         """Actions (B, A): NaN/inf or a wrong shape raise ValueError; values outside [-1, 1] are clipped,

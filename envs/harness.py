@@ -22,6 +22,9 @@ class StressResult:
     max_speed: float = 0.0
     successes: int = 0
     episodes: int = 0
+    substeps: int = 0  # integration steps taken (a substep of dt is 1 unless a safe step had to split it)
+    max_substeps: int = 0  # the most integration steps one env step took
+    stalled: int = 0  # env steps in which a row was braked to rest (the safe step could not advance it)
 
 
 def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0) -> StressResult:
@@ -47,6 +50,9 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0) -> StressRes
         result.max_speed = max(result.max_speed, float(np.abs(info["qd"]).max()))
         result.successes += int(info["success"].sum())
         result.episodes += int((terminated | truncated).sum())
+        result.substeps += int(info["substeps"].sum())
+        result.max_substeps = max(result.max_substeps, int(info["substeps"].max()))
+        result.stalled += int(info["stalled"].sum())
     return result
 
 

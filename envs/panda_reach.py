@@ -29,6 +29,7 @@ from .render import DPI, SIZE_PX
 ROWS, COLUMNS = 3, 2  # the trap wall's spheres in a vertical plane through the base axis
 WALL = ROWS * COLUMNS  # obstacle slots 0..5
 EXTRA = 2  # random spheres (slots 6..7)
+TURN_STEP, TURN_STEPS = 0.05, 6  # rad: trap starts turn from the wall in up to 6 steps of 0.05 (see turn_from)
 
 
 @dataclass(frozen=True)
@@ -60,6 +61,7 @@ class PandaReachConfig(TaskConfig):
     wall_height: tuple[float, float] = (0.3, 0.34)  # wall center's height
     wall_yaw: float = 0.3  # the wall's plane through the base axis has a yaw in [-0.3, 0.3]
     trap_yaw: tuple[float, float] = (0.75, 0.95)  # trap start (joint 1) and goal: this far on either side
+    wall_clearance: float = 0.02  # a trap start turns further from the wall (TURN_STEP) until this clear of it
     goal_distance: tuple[float, float] = (0.45, 0.6)  # trap goal's distance from the base axis
     goal_height: tuple[float, float] = (0.2, 0.4)  # trap goal's height
     extra_radius: tuple[float, float] = (0.05, 0.12)
@@ -69,20 +71,19 @@ class PandaReachConfig(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        positive = ("base_inertia", "posture_weight", "attractor_gain", "barrier_lam", "damping_minimum", "speed")
-        for name in (*positive, "wall_radius", "wall_spacing"):
-            tf._checks.check_positive(getattr(self, name), name)
-        for name in ("rest_barrier", "start_noise", "free_margin", "gap"):
-            tf._checks.check_positive(getattr(self, name), name, allow_zero=True)
-        lo, hi = self.workspace_lo, self.workspace_hi
-        if len(lo) != 3 or len(hi) != 3 or not all(a < b for a, b in zip(lo, hi, strict=True)):
+        checks = tf._checks
+        self.check_fields(
+            positive=("base_inertia", "posture_weight", "attractor_gain", "barrier_lam", "damping_minimum", "speed")
+            + ("damping_rate", "wall_radius", "wall_spacing"),
+            non_negative=("rest_barrier", "start_noise", "free_margin", "gap", "damping_radius", "wall_yaw"),
+            ranges=("wall_distance", "wall_height", "trap_yaw", "goal_distance", "goal_height"),
+            positive_ranges=("extra_radius",),
+        )
+        lo = checks.check_numbers(self.workspace_lo, "workspace_lo", 3)
+        hi = checks.check_numbers(self.workspace_hi, "workspace_hi", 3)
+        if not all(a < b for a, b in zip(lo, hi, strict=True)):
             raise ValueError(f"workspace_lo and workspace_hi must hold 3 values each with lo < hi; got {lo}, {hi}")
-        for name in ("wall_distance", "wall_height", "trap_yaw", "goal_distance", "goal_height", "extra_radius"):
-            lo, hi = getattr(self, name)
-            if not 0 <= lo <= hi:
-                raise ValueError(f"{name} must be a range (lo, hi) with 0 <= lo <= hi; got {(lo, hi)}")
-        if len(self.start) != 7:
-            raise ValueError(f"start must hold 7 joint angles; got {len(self.start)}")
+        checks.check_numbers(self.start, "start", 7)
 
 
 def centered(k: int, spacing: float, like: Tensor) -> Tensor:
@@ -152,6 +153,24 @@ class PandaReachTask(FabricTask):
         frames = self.robot.chain.frames(q)[:, :, :3, 3]  # (B, n + 1, 3)
         return torch.cat([frames, self.end_effector(q)[:, None]], 1)
 
+    def turn_from(self, q: Tensor, wall: Tensor, turn: Tensor, side: Tensor) -> Tensor:
+        """Starts ``q`` (B, 7) whose link spheres come within ``wall_clearance`` of the ``wall`` spheres (B, WALL, 3)
+        turned further away by joint 1 (by ``side`` (B,) x TURN_STEP, up to TURN_STEPS times), where ``turn`` (B,)."""
+        c, steps = self.config, torch.arange(TURN_STEPS + 1, dtype=q.dtype, device=q.device)
+        angle = side[:, None] * TURN_STEP * steps  # (B, T): joint 1 turns the whole arm about the base z axis
+        cos, sin = angle.cos()[..., None], angle.sin()[..., None]  # (B, T, 1)
+        x, y, z = self.body_points(q)[:, None].unbind(-1)  # (B, 1, S) each
+        turned = torch.stack([cos * x - sin * y, sin * x + cos * y, z.expand_as(cos * x)], -1)  # (B, T, S, 3)
+        B, T, S = turned.shape[:3]
+        radii = torch.full(wall.shape[:2], c.wall_radius, dtype=q.dtype, device=q.device)
+        everywhere = torch.ones_like(radii, dtype=torch.bool)
+        gap = sphere_gaps(turned.flatten(1, 2), wall, radii, everywhere, self.sphere_radii.repeat(T))  # (B, T S, W)
+        clear = gap.view(B, T, -1).amin(-1) >= c.wall_clearance  # (B, T)
+        first = torch.where(clear.any(-1), clear.to(torch.int8).argmax(-1), T - 1)  # the first clear turn
+        q = q.clone()
+        q[:, 0] += torch.where(turn, angle.gather(1, first[:, None])[:, 0], torch.zeros_like(q[:, 0]))
+        return q
+
     def sample(self, u: Tensor) -> tuple[Tensor, Scene]:
         c, B = self.config, u.shape[0]
         span = lambda x, lo, hi: lo + (hi - lo) * x  # noqa: E731
@@ -172,6 +191,7 @@ class PandaReachTask(FabricTask):
         zs = z[:, None] + centered(ROWS, c.wall_spacing, u).repeat(COLUMNS)
         direction = torch.stack([wall_yaw.cos(), wall_yaw.sin()], -1)  # (B, 2)
         wall = torch.cat([rhos[..., None] * direction[:, None], zs[..., None]], -1)  # (B, WALL, 3)
+        q = self.turn_from(q, wall, trap, side)
         # random spheres: near the start-goal segment in open scenes, anywhere in front in trap scenes
         e = u[:, 15:].view(B, EXTRA, 5)  # along, side, height, radius, presence
         ee = self.end_effector(q)

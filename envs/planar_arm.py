@@ -15,8 +15,10 @@ from torchfabrics.components import (
     GoalOffset,
     JointLimits,
     RedundancyResolution,
-    SphereObstacles,
+    SegmentObstacles,
     attractor,
+    closest_on_segments,
+    segment_gaps,
 )
 from torchfabrics.robots import PlanarArm
 
@@ -39,7 +41,7 @@ class PlanarArmConfig(TaskConfig):
     upper: tuple[float, ...] = (math.pi, 2.6, 2.6)
     ready: tuple[float, ...] = (1.5708, -1.0, -1.0)  # posture term's default configuration
     posture_weight: float = 0.3  # lam of eq. 163
-    points_per_link: int = 3  # collision points per link (tips included)
+    points_per_link: int = 3  # floor-barrier points per link (its tip, the next joint, included)
     target_scale: float = 2.0
     accel_scale: float = 4.0
     speed: float = 2.0  # joint-space speed control
@@ -58,6 +60,27 @@ class PlanarArmConfig(TaskConfig):
     rest_barrier: float = 0.02  # larger than the point mass's: link points near the base feel amplified forces
     max_episode_steps: int = 150
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        checks = tf._checks
+        self.check_fields(
+            positive=("base_height", "posture_weight", "speed", "attractor_gain", "damping_minimum", "damping_rate")
+            + ("wall_radius", "wall_spacing"),
+            non_negative=("damping_radius", "free_margin", "gap", "rest_barrier"),
+            counts=("points_per_link",),
+            ranges=("wall_x", "goal_behind", "goal_height"),
+            positive_ranges=("extra_radius",),
+        )
+        n = len(checks.check_numbers(self.lengths, "lengths", low=0.0, open_low=True))
+        lower = checks.check_numbers(self.lower, "lower", n)
+        upper = checks.check_numbers(self.upper, "upper", n)
+        ready = checks.check_numbers(self.ready, "ready", n)
+        for i, (lo, hi, r) in enumerate(zip(lower, upper, ready, strict=True)):
+            if not lo < hi:
+                raise ValueError(f"lower[{i}] must be < upper[{i}]; got {lo} and {hi}")
+            if not lo < r < hi:
+                raise ValueError(f"ready[{i}] must lie strictly inside (lower[{i}], upper[{i}]); got {r}")
+
 
 class PlanarArmTask(FabricTask):
     """The planar-arm fabric task (see ``PlanarArmEnv``)."""
@@ -70,7 +93,8 @@ class PlanarArmTask(FabricTask):
         self.n = len(c.lengths)
         self.arm = PlanarArm(c.lengths, c.lower, c.upper, base=(0.0, c.base_height))
         self.ee_map = self.arm.end_effector().to(**kw)
-        self.points_map = self.arm.link_points(c.points_per_link).to(**kw)
+        self.joints_map = self.arm.joint_points().to(**kw)  # base, joints, tip: the links' segments
+        self.points_map = self.arm.link_points(c.points_per_link).to(**kw)  # the floor barrier's points
         self.lower, self.upper = torch.tensor(c.lower, **kw), torch.tensor(c.upper, **kw)
         reach = sum(c.lengths)
         self.workspace_lo = torch.tensor([-reach - 0.2, -0.2], **kw)
@@ -81,7 +105,10 @@ class PlanarArmTask(FabricTask):
         c = self.config
         goal = GoalOffset() @ self.ee_map
         leaf, forcing = attractor(goal, k=c.attractor_gain)
-        limits, obstacles = JointLimits(c.lower, c.upper), SphereObstacles(self.points_map, dim=2)
+        # obstacles: the true links (segments between the joints), not points on them (a link passes between
+        # points 0.4 m apart through a circle of radius 0.15); the floor: points that include every joint and
+        # the tip, a straight link's lowest points, so the floor barrier keeps the whole link above the floor
+        limits, obstacles = JointLimits(c.lower, c.upper), SegmentObstacles(self.joints_map, dim=2)
         floor = FloorAvoidance(self.points_map, dim=2)
         leaves = [BaseInertia(), limits, obstacles, floor, RedundancyResolution(c.ready, c.posture_weight), leaf]
         forcing = [forcing, *rest_barriers([limits, obstacles, floor], c.rest_barrier)]
@@ -92,17 +119,27 @@ class PlanarArmTask(FabricTask):
         return self.ee_map(q)
 
     def body_points(self, q: Tensor) -> Tensor:
-        return self.points_map(q).view(q.shape[0], -1, 2)
+        """The base, the joints and the tip (B, n + 1, 2): the ends of the links' segments."""
+        return self.joints_map(q).view(q.shape[0], -1, 2)
+
+    def kinematics(self, q: Tensor) -> tuple[Tensor, Tensor]:
+        """The links' end points (B, n + 1, 2) and the end effector (their last, B, 2) from one forward kinematics."""
+        vertices = self.body_points(q)
+        return vertices, vertices[:, -1]
 
     def floor_heights(self, q: Tensor) -> Tensor:
-        return self.body_points(q)[..., 1]
+        return self.body_points(q)[..., 1]  # a straight link's lowest point is one of its ends
+
+    def clearance(self, q: Tensor, scene: Scene, points: Tensor | None = None) -> Tensor:
+        """The true link clearance (B,) (m): the smallest surface distance of a link segment (between the
+        ``points`` (B, n + 1, 2), default: ``body_points(q)``) to an active circle, and of a joint or the tip to
+        the floor."""
+        vertices = self.body_points(q) if points is None else points
+        gaps = segment_gaps(vertices[:, :-1], vertices[:, 1:], scene.centers, scene.radii, scene.mask)  # (B, n, K)
+        return torch.minimum(gaps.flatten(1).amin(-1), vertices[..., 1].amin(-1))
 
     def skeleton(self, q: Tensor) -> Tensor:
-        theta = q.cumsum(-1)
-        links = torch.as_tensor(self.config.lengths, dtype=q.dtype, device=q.device)
-        steps = links * torch.stack([theta.cos(), theta.sin()], -1).mT  # (B, 2, n)
-        base = torch.tensor([0.0, self.config.base_height], dtype=q.dtype, device=q.device)
-        return torch.cat([base.expand(q.shape[0], 1, 2), base + steps.mT.cumsum(1)], 1)
+        return self.body_points(q)
 
     def render_boundaries(self) -> list[tuple[str, object]]:
         return [("floor", 0.0)]
@@ -130,7 +167,10 @@ class PlanarArmTask(FabricTask):
         wall_radii = torch.full((B, WALL), c.wall_radius, dtype=u.dtype, device=u.device)
         radii = torch.cat([wall_radii, span(e[..., 2], *c.extra_radius)], 1)
         mask = torch.cat([trap[:, None].expand(B, WALL), e[..., 3] < 0.7], 1)
-        free = torch.cat([self.body_points(q), goal[:, None]], 1)  # (B, P + 1, 2): the start arm and the goal
+        # the start arm's points closest to each center (so that fit_circles measures the true link distances)
+        vertices = self.body_points(q)
+        _, nearest = closest_on_segments(vertices[:, :-1], vertices[:, 1:], centers)  # (B, n, K, 2)
+        free = torch.cat([nearest.flatten(1, 2), goal[:, None]], 1)  # (B, n K + 1, 2): the start arm and the goal
         radii, mask = fit_circles(centers, radii, mask, WALL, free, centers[..., 1] - c.gap, c)  # room to the floor
         return q, Scene(goal, centers, radii, mask)
 
@@ -139,10 +179,10 @@ class PlanarArmEnv(FabricEnv):
     """## Description
 
     A 3-link planar arm (links 1.2, 1.0, 0.8 m; base 0.2 m above the floor y = 0) driven by a fixed fabric:
-    base inertia, joint-limit barriers, barriers between 9 link points (3 per link) and up to 6 circles, a
-    floor barrier on the link points, a posture term toward the "ready" configuration (eq. 161-163), an
-    attractor on the end effector, damping, speed control and a fixed repulsive potential on limits, circles
-    and floor. The agent only moves the attractor's target. In trap
+    base inertia, joint-limit barriers, barriers between the 3 links (segments between the joints) and up to 6
+    circles, a floor barrier on 9 link points (3 per link, joints and tip included), a posture term toward the
+    "ready" configuration (eq. 161-163), an attractor on the end effector, damping, speed control and a fixed
+    repulsive potential on limits, circles and floor. The agent only moves the attractor's target. In trap
     episodes (``trap_fraction`` = half) a wall of 3 stacked circles stands on the floor between the folded
     arm and a low goal behind it: "target = goal" presses the arm into the wall (greedy success ~25 % on traps,
     ~50 % overall); lifting the target over the wall first solves it.
@@ -188,12 +228,12 @@ class PlanarArmEnv(FabricEnv):
     ## Episode End
 
     Termination: success (end effector within 0.1 m of the goal for 5 consecutive steps) or a violation (a link
-    point in a circle or below the floor, or a joint limit crossed; only in acceleration mode). Truncation: 150
+    in a circle or below the floor, or a joint limit crossed; only in acceleration mode). Truncation: 150
     steps (15 s).
 
     One step is 4 semi-implicit Euler substeps of dt = 0.025 s (4 fabric evaluations). The guarantee harness
-    first fails at dt = 0.1 s with one substep. ``info`` as ``PointMassEnv`` (``min_clearance`` also covers the
-    floor).
+    first fails at dt = 0.1 s with one substep. ``info`` as ``PointMassEnv``; ``min_clearance`` is the true link
+    clearance (m): the smallest distance of a link segment to a circle's surface or of a joint to the floor.
 
     ## Arguments
 

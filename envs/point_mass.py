@@ -46,6 +46,21 @@ class PointMassConfig(TaskConfig):
     rest_barrier: float = 0.002  # a1 of the fixed repulsive potential on limits and obstacles (see rest_barriers)
     max_episode_steps: int = 150
 
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.check_fields(
+            positive=("limit", "workspace", "speed", "attractor_gain", "damping_minimum", "damping_rate")
+            + ("cup_radius", "circle_radius", "barrier_gain", "barrier_lam"),
+            non_negative=("attractor_far_weight", "damping_radius", "free_margin", "gap", "aim_noise", "rest_barrier"),
+            positive_ranges=("trap_distance", "extra_radius"),
+        )
+        if self.limit <= 0.5:
+            raise ValueError(f"limit must be > 0.5 (open scenes start within limit - 0.5 of 0); got {self.limit}")
+        if self.workspace < self.limit:
+            raise ValueError(
+                f"workspace ({self.workspace}) must be >= limit ({self.limit}): observed positions would be clipped"
+            )
+
 
 def circle(angle: Tensor) -> Tensor:
     """Unit vectors (..., 2) at ``angle`` (...)."""

@@ -38,24 +38,36 @@ def test_barrier_potential_gradient_matches_autograd_and_blows_up_at_zero():
     assert abs(float(psi.gradient(torch.tensor([[12.0]], dtype=D)))) < 1e-3
 
 
-def test_barrier_energy_terms_match_autograd_and_switch_off_when_receding():
-    energy = BarrierEnergy(lam=0.25)
+METRICS = {"complete": lambda x: 0.25 * (1 / x + 0.1 / x**2), "paper": lambda x: 0.25 / x}  # g(x), lam 0.25
+
+
+@pytest.mark.parametrize("metric", sorted(METRICS))
+def test_barrier_energy_terms_match_autograd_and_switch_off_when_receding(metric):
+    energy = BarrierEnergy(lam=0.25, metric=metric)
     x = torch.tensor([[0.1, 0.5, 2.0, 0.3]], dtype=D)
     xd = torch.tensor([[-1.0, -0.3, 0.7, 0.0]], dtype=D)  # approaching, approaching, receding, still
     M, f, H = energy(x, xd)
-    Ma, fa, Ha = elementwise_lagrangian_terms(lambda x_, v: 0.5 * (v < 0) * 0.25 / x_ * v * v, x, xd)
+    g = METRICS[metric]
+    Ma, fa, Ha = elementwise_lagrangian_terms(lambda x_, v: 0.5 * (v < 0) * g(x_) * v * v, x, xd)
     assert close(M, Ma) and close(f, fa) and close(H, Ha)
     assert torch.equal(M[0, 2:], torch.zeros(2, dtype=D))  # the switch (eq. 135): no priority unless approaching
     assert bool((M[0, :2] > 0).all())
 
 
 def test_barrier_energy_is_unbounded_approaching_the_boundary():
-    """Boundary limiting (Def. 4.14): at a fixed approach speed He = lam / (2 x) grows without bound as x -> 0."""
-    energy = BarrierEnergy(lam=0.25)
+    """Boundary limiting (Def. 4.14): at a fixed approach speed He = g(x) / 2 grows without bound as x -> 0, as
+    lam / (2 x) with the paper's metric and as lam edge / (2 x^2) with the complete one; far from the boundary
+    (x >> edge) the two agree."""
     x = torch.logspace(-1, -7, 7, dtype=D)[:, None]
-    _, _, H = energy(x, -torch.ones_like(x))
+    _, _, H = BarrierEnergy(lam=0.25, metric="paper")(x, -torch.ones_like(x))
     assert close(H, 0.125 / x[:, 0])
     assert bool((H[1:] / H[:-1] > 9.99).all())  # x / 10 -> He * 10
+    _, _, H = BarrierEnergy(lam=0.25)(x, -torch.ones_like(x))
+    assert close(H, 0.125 * (1 / x[:, 0] + 0.1 / x[:, 0] ** 2))
+    assert bool((H[3:] / H[2:-1] > 99).all())  # x / 10 -> He * 100 once x << edge
+    far = torch.tensor([[20.0]], dtype=D)
+    ratio = BarrierEnergy(lam=0.25)(far, -torch.ones_like(far))[2] / BarrierEnergy(0.25, "paper")(far, -far / 20)[2]
+    assert abs(float(ratio) - 1.005) < 1e-12  # 1 + edge / x
 
 
 def test_barrier_leaf_geometry_repels_and_is_homogeneous():
@@ -108,5 +120,7 @@ def test_joint_limits_hold_against_a_goal_outside_them():
     qs, qds = tf.rollout(fab, q, qd, dt=0.01, steps=1000, goal=goal)
     margin = (1.0 - qs.abs()).amin((1, 2))
     assert bool((margin > 0.005).all())  # measured 0.0135 .. 0.0150 over every step
-    assert bool((qs[:, -1, 0] > 0.98).all())  # pressed against the limit nearest the goal
+    # pressed against the limit nearest the goal (measured 0.9768 .. 0.9787: the complete metric's edge / x^2 term
+    # slows the last approach, x decays at most exponentially; 0.985 with the paper's lam / x)
+    assert bool((qs[:, -1, 0] > 0.975).all())
     assert float(qds[:, -1, 0].abs().max()) < 0.01  # and no longer moving across it (measured < 2e-3)

@@ -66,10 +66,12 @@ def test_floor_avoidance_turns_a_fall_into_motion_along_the_floor():
     qs, qds = tf.rollout(fab, q, qd, dt=0.005, steps=600)
     assert bool((qs[..., 1].min(1).values > 0.05).all())  # measured 0.080 .. 0.096
     assert bool((qds[:, -1, 1].abs() < 0.01 * qd[:, 1].abs()).all())  # the fall has stopped (measured < 3e-3)
-    # speed along the floor: 1/2 |qd|^2 + the barrier's 1/2 (lam / x) xd_y^2 stays at its initial value
+    # speed along the floor: 1/2 |qd|^2 + the barrier's 1/2 g(x) xd_y^2, g = lam (1 / x + edge / x^2), stays at its
+    # initial value
     x_end, v_end = qs[:, -1, 1], qds[:, -1]
-    he_end = 0.5 * v_end.square().sum(-1) + 0.5 * 0.25 / x_end * v_end[:, 1] ** 2
-    he_0 = 0.5 * qd.square().sum(-1) + 0.5 * 0.25 / q[:, 1] * qd[:, 1] ** 2
+    g = lambda x: 0.25 * (1 / x + 0.1 / x**2)  # noqa: E731
+    he_end = 0.5 * v_end.square().sum(-1) + 0.5 * g(x_end) * v_end[:, 1] ** 2
+    he_0 = 0.5 * qd.square().sum(-1) + 0.5 * g(q[:, 1]) * qd[:, 1] ** 2
     # RK4 error on the stiff fast fall (entry 1): 1.4e-3 / 1.1e-4 / 6.9e-6 at dt = 0.01 / 0.005 / 0.0025 (4th order)
     assert torch.allclose(he_end, he_0, rtol=5e-4)
 
@@ -78,8 +80,9 @@ def test_floor_avoidance_barrier_energy_grows_without_bound_at_the_floor():
     leaf = FloorAvoidance()
     heights = torch.tensor([[1e-1], [1e-3], [1e-6]], dtype=D)
     _, _, He = leaf.energy(heights, -torch.ones_like(heights))  # approaching at unit speed
-    assert torch.allclose(He, 0.5 * 0.25 / heights[:, 0], rtol=TIGHT)  # 1/2 (lam / x) xd^2
-    assert bool((He[1:] >= 99 * He[:-1]).all())  # 100x per 100x closer: unbounded as x -> 0
+    x = heights[:, 0]
+    assert torch.allclose(He, 0.5 * 0.25 * (1 / x + 0.1 / x**2), rtol=TIGHT)  # 1/2 g(x) xd^2 (complete metric)
+    assert bool((He[1:] >= 99 * He[:-1]).all())  # >= 100x per 100x closer: unbounded as x -> 0
 
 
 def test_lift_geometry_is_homogeneous_of_degree_two_and_points_up():

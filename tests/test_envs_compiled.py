@@ -1,5 +1,5 @@
 """The opt-in compiled vector-env step (``compile=True``) returns what the eager step returns, falls back to the
-eager step (and its errors) where its post-step audit fails, and refuses integrators it cannot audit."""
+eager (safe) step where a row fails the safe step's acceptance test, and refuses RK4."""
 
 import numpy as np
 import pytest
@@ -30,8 +30,9 @@ def test_compiled_step_equals_eager_step(env_class):
         np.testing.assert_allclose(rew_c, rew_e, rtol=0, atol=1e-5)
         np.testing.assert_array_equal(term_c | trunc_c, term_e | trunc_e)
         np.testing.assert_array_equal(info_c["action_clipped"], info_e["action_clipped"])
-    # an audit that always fails: every step is recomputed eagerly and equals the eager step exactly
-    compiled._step.tolerance = float("inf")
+    # a fast path whose acceptance test always fails: every step is recomputed eagerly and equals the eager step
+    fast = compiled._step._advance
+    compiled._step._advance = lambda *args: (*fast(*args)[:-1], torch.zeros(N, dtype=torch.bool))
     eager.reset(seed=4)
     compiled.reset(seed=4)
     for t in range(5):

@@ -3,7 +3,7 @@
 from .energy import DiagonalRiemannian, Energy, Euclidean, Finsler, Isotropic, Lagrangian, Riemannian
 from .fabric import Damping, Fabric, FabricInfo, Forcing, Leaf, SpeedControl
 from .geometry import Flat, Generator, Geometry, LagrangianGeometry, PotentialGeometry
-from .integrate import INTEGRATORS, rollout, step
+from .integrate import INTEGRATORS, Safety, StepReport, rollout, step
 from .layer import FabricLayer
 from .maps import Compose, Function, Identity, TaskMap, autograd_jacobians
 from .potential import FunctionPotential, Potential
@@ -36,8 +36,10 @@ __all__ = [
     "Potential",
     "PotentialGeometry",
     "Riemannian",
+    "Safety",
     "Spec",
     "SpeedControl",
+    "StepReport",
     "TaskMap",
     "autograd_jacobians",
     "energy_alpha",

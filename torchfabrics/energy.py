@@ -18,6 +18,7 @@ import torch
 from torch import Tensor, nn
 from torch.func import grad, jacrev, vjp, vmap
 
+from ._checks import check_positive
 from .spec import mv
 
 EnergyTerms = tuple[Tensor, Tensor, Tensor]  # M (B, m, m) or diag (B, m); f (B, m); H (B,)
@@ -81,7 +82,7 @@ class Lagrangian(Energy):
 
     def __init__(self, fn: Callable[[Tensor, Tensor], Tensor], elementwise: bool = False):
         super().__init__()
-        self.fn, self.elementwise = fn, elementwise
+        self.fn, self.elementwise = _callable(fn, "fn"), _flag(elementwise, "elementwise")
 
     def lagrangian(self, x: Tensor, xd: Tensor) -> Tensor:
         return self.fn(x, xd)
@@ -95,7 +96,7 @@ class Finsler(Energy):
 
     def __init__(self, structure: Callable[[Tensor, Tensor], Tensor], elementwise: bool = False):
         super().__init__()
-        self.structure, self.elementwise = structure, elementwise
+        self.structure, self.elementwise = _callable(structure, "structure"), _flag(elementwise, "elementwise")
 
     def lagrangian(self, x: Tensor, xd: Tensor) -> Tensor:
         return 0.5 * self.structure(x, xd) ** 2
@@ -110,7 +111,7 @@ class Riemannian(Energy):
 
     def __init__(self, metric: Callable[[Tensor], Tensor], switch: Callable | None = None):
         super().__init__()
-        self.metric, self.switch = metric, switch
+        self.metric, self.switch = _callable(metric, "metric"), _callable(switch, "switch", optional=True)
 
     def lagrangian(self, x: Tensor, xd: Tensor) -> Tensor:
         s = 1.0 if self.switch is None else self.switch(x, xd)
@@ -141,7 +142,7 @@ class DiagonalRiemannian(Energy):
 
     def __init__(self, metric: Callable[[Tensor], Tensor], switch: Callable | None = None):
         super().__init__()
-        self.metric, self.switch = metric, switch
+        self.metric, self.switch = _callable(metric, "metric"), _callable(switch, "switch", optional=True)
 
     def lagrangian(self, x: Tensor, xd: Tensor) -> Tensor:
         s = 1.0 if self.switch is None else self.switch(x, xd)
@@ -159,7 +160,7 @@ class Euclidean(Energy):
 
     def __init__(self, scale: float = 1.0):
         super().__init__()
-        self.scale = float(scale)
+        self.scale = check_positive(scale, "scale")
 
     def lagrangian(self, x: Tensor, xd: Tensor) -> Tensor:
         return 0.5 * self.scale * (xd * xd).sum(-1)
@@ -182,6 +183,8 @@ class Isotropic(Energy):
 
     def __init__(self, weight):
         super().__init__()
+        if not callable(weight) or not callable(getattr(weight, "gradient", None)):
+            raise TypeError(f"weight must be a Potential (callable, with a gradient); got {type(weight).__name__}")
         self.weight = weight
 
     def lagrangian(self, x: Tensor, xd: Tensor) -> Tensor:
@@ -197,3 +200,15 @@ class Isotropic(Energy):
         v2 = (xd * xd).sum(-1, keepdim=True)
         f = (dw * xd).sum(-1, keepdim=True) * xd - 0.5 * v2 * dw
         return w.expand_as(xd), f, 0.5 * (w * v2).squeeze(-1)
+
+
+def _callable(fn, name: str, optional: bool = False):
+    if (fn is None and optional) or callable(fn):
+        return fn
+    raise TypeError(f"{name} must be a callable{' or None' if optional else ''}; got {type(fn).__name__}")
+
+
+def _flag(value, name: str) -> bool:
+    if not isinstance(value, bool):
+        raise TypeError(f"{name} must be a bool; got {value!r}")
+    return value

@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from ._checks import check_inputs, check_positive, check_state, check_tensor
+from ._checks import check_inputs, check_instance, check_positive, check_real, check_state, check_tensor
 from .energy import Energy
 from .geometry import Geometry
 from .jacobian import Jacobian, add_metrics, assemble
@@ -35,10 +35,18 @@ from .spec import dot, mv, safe_ratio, solve
 
 class Leaf(nn.Module):
     """A behaviour on a task space: ``map`` x = phi(q), ``energy`` (its metric is the priority) and
-    ``geometry`` h2 (None: flat). With an elementwise energy the m coordinates form a leaf group."""
+    ``geometry`` h2 (None: flat). With an elementwise energy the m coordinates form a leaf group.
+
+    ``barrier = True`` (class attribute) marks a leaf whose task coordinates are distances that must stay > 0
+    (limits, obstacles, floor, self-collision): the safe step (``torchfabrics.integrate``) keeps them positive."""
+
+    barrier: bool = False
 
     def __init__(self, map: TaskMap, energy: Energy, geometry: Geometry | None = None):
         super().__init__()
+        check_instance(map, "map", TaskMap)
+        check_instance(energy, "energy", Energy)
+        check_instance(geometry, "geometry", Geometry, optional=True)
         self.map, self.energy, self.geometry = map, energy, geometry
 
     def spec(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple:
@@ -75,6 +83,10 @@ class Forcing(nn.Module):
 
     def __init__(self, map: TaskMap, potential: Potential, gain_input: str | None = None):
         super().__init__()
+        check_instance(map, "map", TaskMap)
+        check_instance(potential, "potential", Potential)
+        if gain_input is not None and (not isinstance(gain_input, str) or not gain_input.isidentifier()):
+            raise TypeError(f"gain_input must be None or an input name (a Python identifier); got {gain_input!r}")
         self.map, self.potential, self.gain_input = map, potential, gain_input
         self.inputs = map.inputs + (() if gain_input is None else (gain_input,))
 
@@ -126,7 +138,8 @@ class Damping(nn.Module):
         super().__init__()
         self.minimum = check_positive(minimum, "minimum")
         self.gain = check_positive(gain, "gain", allow_zero=True)
-        self.rate, self.radius, self.map = float(rate), float(radius), map
+        self.rate, self.radius = check_positive(rate, "rate"), check_positive(radius, "radius", allow_zero=True)
+        self.map = check_instance(map, "map", TaskMap, optional=True)
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -149,7 +162,7 @@ class SpeedControl(nn.Module):
     def __init__(self, speed: float = 2.0, rate: float = 2.0, shift: float = 0.0):
         super().__init__()
         self.speed = check_positive(speed, "speed")
-        self.rate, self.shift = check_positive(rate, "rate"), float(shift)
+        self.rate, self.shift = check_positive(rate, "rate"), check_real(shift, "shift")
 
     def eta(self, qd: Tensor) -> Tensor:
         """(B,) in [0, 1] at the velocities qd (B, n)."""
@@ -174,6 +187,9 @@ class FabricInfo:
     alpha_ex: Tensor  # (B,) execution energy coefficient
     beta: Tensor  # (B,) total damping
     eta: Tensor | None  # (B,) speed-control switch (None without speed control)
+    barriers: Tensor  # (B, m) every barrier leaf's distances x, concatenated (m = 0 without barrier leaves)
+    barrier_rates: Tensor  # (B, m) their rates xd
+    barrier_energies: Tensor  # (B, m) their share of He, 1/2 xd_i (Me xd)_i (0 while receding: eq. 135's switch)
 
 
 class Fabric(nn.Module):
@@ -198,8 +214,13 @@ class Fabric(nn.Module):
         speed: SpeedControl | None = None,
     ):
         super().__init__()
+        for name, items in (("leaves", leaves), ("forcing", forcing)):
+            if not isinstance(items, list | tuple | nn.ModuleList):
+                raise TypeError(f"{name} must be a list; got {type(items).__name__} (wrap a single term: [term])")
         if not leaves:
             raise ValueError("leaves must hold at least one Leaf (e.g. a base inertia leaf)")
+        check_instance(damping, "damping", Damping, optional=True)
+        check_instance(speed, "speed", SpeedControl, optional=True)
         for name, items, kind in (("leaves", leaves, Leaf), ("forcing", forcing, Forcing)):
             for i, item in enumerate(items):
                 if not isinstance(item, kind):
@@ -235,7 +256,19 @@ class Fabric(nn.Module):
         qdd = accel + (alpha_ex - beta).unsqueeze(-1) * qd
         if not return_info:
             return qdd
-        return qdd, FabricInfo(M, h, force, accel, He, psi, alpha_le, alpha_ex, beta, eta)
+        return qdd, FabricInfo(M, h, force, accel, He, psi, alpha_le, alpha_ex, beta, eta, *self._barriers(q, qd, inputs, cache))
+
+    def _barriers(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, Tensor, Tensor]:
+        """The barrier leaves' distances, rates and energies (B, m) each (the maps' evaluations are memoised)."""
+        xs, xds, es = [q[:, :0]], [q[:, :0]], [q[:, :0]]
+        for leaf in self.leaves:
+            if leaf.barrier:
+                lin = leaf.map.linearize(q, qd, inputs, cache)
+                Me = leaf.energy.terms(lin.x, lin.xd)[0]
+                xs.append(lin.x)
+                xds.append(lin.xd)
+                es.append(0.5 * lin.xd * (Me * lin.xd if Me.ndim == lin.xd.ndim else mv(Me, lin.xd)))
+        return torch.cat(xs, -1), torch.cat(xds, -1), torch.cat(es, -1)
 
     def geometry(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Tensor:
         """The unenergized, unforced root geometry's acceleration -h (B, n) (Prop. 6.2)."""

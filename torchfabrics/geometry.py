@@ -11,6 +11,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor, nn
 
+from ._checks import check_instance, check_real
 from .energy import Energy
 from .potential import Potential
 from .spec import solve
@@ -35,6 +36,8 @@ class Generator(Geometry):
 
     def __init__(self, fn: Callable[[Tensor, Tensor], Tensor]):
         super().__init__()
+        if not callable(fn):
+            raise TypeError(f"fn must be a callable h2(x, xd); got {type(fn).__name__}")
         self.fn = fn
 
     def forward(self, x: Tensor, xd: Tensor) -> Tensor:
@@ -50,7 +53,8 @@ class PotentialGeometry(Geometry):
 
     def __init__(self, potential: Potential, gain: float = 1.0):
         super().__init__()
-        self.potential, self.gain = potential, float(gain)
+        check_instance(potential, "potential", Potential)
+        self.potential, self.gain = potential, check_real(gain, "gain")  # any sign (a negative gain attracts)
 
     def forward(self, x: Tensor, xd: Tensor) -> Tensor:
         speed2 = xd * xd if self.potential.elementwise else (xd * xd).sum(-1, keepdim=True)
@@ -65,7 +69,7 @@ class LagrangianGeometry(Geometry):
 
     def __init__(self, energy: Energy):
         super().__init__()
-        self.energy = energy
+        self.energy = check_instance(energy, "energy", Energy)
 
     def forward(self, x: Tensor, xd: Tensor) -> Tensor:
         M, f, _ = self.energy.terms(x, xd)

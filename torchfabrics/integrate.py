@@ -1,30 +1,56 @@
-"""Integrators and differentiable rollouts of second-order systems qdd = accel(q, qd, **inputs)."""
+"""Integrators and differentiable rollouts of second-order systems qdd = accel(q, qd, **inputs).
+
+A ``Fabric`` is integrated with a *safe step* (``safe_step``): every step keeps every barrier distance of every
+row strictly positive and the fabric's total energy He + psi from rising beyond a stated tolerance, for any dt
+and any finite forcing; other callables get the plain integrator step, with its result checked.
+
+The safe step. Per row, propose (q', qd') with the chosen integrator and step h, evaluate the fabric there (the
+next step's first evaluation) and accept iff everything is finite and
+
+    x_i(q') >= fraction * x_i(q)          for every barrier distance x_i (fraction to the boundary, in (0, 1))
+    E(q', qd') <= E(q, qd) + tol           E = He + psi, tol = (energy_rate h + 1e3 eps) (1 + |E(q, qd)|)
+
+else halve that row's h and retry; after an accepted proposal h doubles again (up to what is left of dt).
+Why x stays positive: x(q) > 0 at the start (checked), and every accepted state has x >= fraction x(previous)
+> 0, so by induction every state a step returns is interior. Why it ends: x is continuous and the proposal
+tends to (q, qd) as h -> 0 (x(q') = x(q) + O(h) >= fraction x(q) once h <~ (1 - fraction) x / |xd|, and
+E(q', qd') - E(q, qd) = -h beta qd^T M qd + O(h^2) <= tol once h is small), so about
+log2(h |xd| / ((1 - fraction) x)) halvings suffice. Finitely many, but a stiff row could need a step too small
+to be worth taking: a row whose h falls below dt / 2**max_halvings, or that has made ``max_proposals``
+proposals in one step, is *stalled*: it is held at its last accepted position with qd = 0. That keeps it
+interior and cannot raise the energy (He(q, 0) = 0 <= He(q, qd), psi unchanged); the caller learns it per row
+from the ``StepReport`` (``return_report=True``; the envs put it in ``info``). No row ever raises.
+Only rows that need it substep: each retry gathers the rows still running (masks and index_select, no Python
+loop over rows), so the cost grows with the rows near a boundary, not with B.
+"""
 
 from __future__ import annotations
 
+import dataclasses
 from collections.abc import Callable
+from dataclasses import dataclass
 
 import torch
 from torch import Tensor
 from torch.utils.checkpoint import checkpoint
 
-from ._checks import check_positive, check_state
+from ._checks import check_positive, check_state, unchecked
+from .fabric import Fabric
 
 Accel = Callable[..., Tensor]  # accel(q (B, n), qd (B, n), **inputs) -> qdd (B, n)
 
 
-def _euler(accel: Accel, q: Tensor, qd: Tensor, dt: float, inputs: dict) -> tuple[Tensor, Tensor]:
-    qdd = accel(q, qd, **inputs)
+def _euler(accel: Accel, q: Tensor, qd: Tensor, dt, inputs: dict, qdd: Tensor) -> tuple[Tensor, Tensor]:
     return q + dt * qd, qd + dt * qdd
 
 
-def _semi_implicit(accel: Accel, q: Tensor, qd: Tensor, dt: float, inputs: dict) -> tuple[Tensor, Tensor]:
-    qd_next = qd + dt * accel(q, qd, **inputs)
+def _semi_implicit(accel: Accel, q: Tensor, qd: Tensor, dt, inputs: dict, qdd: Tensor) -> tuple[Tensor, Tensor]:
+    qd_next = qd + dt * qdd
     return q + dt * qd_next, qd_next
 
 
-def _rk4(accel: Accel, q: Tensor, qd: Tensor, dt: float, inputs: dict) -> tuple[Tensor, Tensor]:
-    k1q, k1v = qd, accel(q, qd, **inputs)
+def _rk4(accel: Accel, q: Tensor, qd: Tensor, dt, inputs: dict, qdd: Tensor) -> tuple[Tensor, Tensor]:
+    k1q, k1v = qd, qdd
     k2q, k2v = qd + 0.5 * dt * k1v, accel(q + 0.5 * dt * k1q, qd + 0.5 * dt * k1v, **inputs)
     k3q, k3v = qd + 0.5 * dt * k2v, accel(q + 0.5 * dt * k2q, qd + 0.5 * dt * k2v, **inputs)
     k4q, k4v = qd + dt * k3v, accel(q + dt * k3q, qd + dt * k3v, **inputs)
@@ -34,6 +60,7 @@ def _rk4(accel: Accel, q: Tensor, qd: Tensor, dt: float, inputs: dict) -> tuple[
     )
 
 
+# each takes the acceleration at (q, qd) (the step's first evaluation) and ``dt`` as a float or a (B, 1) tensor
 INTEGRATORS = {"euler": _euler, "semi_implicit": _semi_implicit, "rk4": _rk4}
 
 
@@ -43,13 +70,194 @@ def _integrator(method: str):
     return INTEGRATORS[method]
 
 
-def step(accel: Accel, q: Tensor, qd: Tensor, dt: float, method: str = "rk4", **inputs: Tensor):
+@dataclass(frozen=True)
+class Safety:
+    """The safe step's constants (see the module docstring); the defaults keep the guarantee for every dt.
+
+    fraction: each barrier distance keeps at least this share of itself per step, in (0, 1).
+    energy_rate: allowed relative rise of He + psi per second of a step (the integrator's error), >= 0.
+    max_halvings: a row whose step would fall below dt / 2**max_halvings stalls.
+    max_proposals: a row that has made this many proposals within one step stalls.
+    """
+
+    fraction: float = 0.5
+    energy_rate: float = 0.01
+    max_halvings: int = 16
+    max_proposals: int = 256
+
+    def __post_init__(self) -> None:
+        if not 0.0 < float(self.fraction) < 1.0:
+            raise ValueError(f"fraction must be in (0, 1); got {self.fraction!r}")
+        check_positive(self.energy_rate, "energy_rate", allow_zero=True)
+        for name in ("max_halvings", "max_proposals"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
+                raise ValueError(f"{name} must be a positive integer; got {v!r}")
+
+
+@dataclass(frozen=True)
+class StepReport:
+    """Per row (B,) of a safe step: accepted substeps (int64), rejected proposals (int64), stalled (bool)."""
+
+    substeps: Tensor
+    rejected: Tensor
+    stalled: Tensor
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The fabric at a state: qdd (B, n), energy He + psi (B,), and its barrier distances, rates and energies
+    (B, m) each (m = 0: no barrier leaf)."""
+
+    qdd: Tensor
+    energy: Tensor
+    barriers: Tensor
+    rates: Tensor
+    barrier_energies: Tensor
+
+    def fields(self) -> tuple[Tensor, ...]:
+        return tuple(getattr(self, f.name) for f in dataclasses.fields(self))
+
+
+def evaluate(fabric, q: Tensor, qd: Tensor, inputs: dict) -> Evaluation:
+    """The ``Evaluation`` of ``fabric`` at (q, qd) (B, n) with per-call ``inputs``."""
+    qdd, info = fabric(q, qd, return_info=True, **inputs)
+    return Evaluation(qdd, info.energy + info.potential, info.barriers, info.barrier_rates, info.barrier_energies)
+
+
+def take_rows(value, index: Tensor, batch: int):
+    """Rows ``index`` of a per-call input: tensors with a leading batch dim ``batch``, and dataclasses of them
+    (e.g. ``Spheres``); anything else (a batch-1 or 0-d tensor, a constant) is shared by every row."""
+    if isinstance(value, Tensor):
+        return value[index] if value.ndim and value.shape[0] == batch else value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = {f.name: take_rows(getattr(value, f.name), index, batch) for f in dataclasses.fields(value)}
+        return dataclasses.replace(value, **fields)
+    return value
+
+
+def propose(
+    fabric: Fabric, q: Tensor, qd: Tensor, h: Tensor, method: str, start: Evaluation, inputs: dict, safety: Safety
+) -> tuple[Tensor, Tensor, Evaluation, Tensor]:
+    """One integrator step of per-row size h (B,) from (q, qd) with its evaluation ``start``: the proposal (q', qd')
+    (B, n), the fabric's evaluation there and whether it passes the safe step's tests (B,) bool. Pure tensor
+    code without value checks (a proposal may lie outside: it is tested, not raised on), so it compiles."""
+    with unchecked():
+        q1, qd1 = _integrator(method)(fabric, q, qd, h[:, None], inputs, start.qdd)
+        new = evaluate(fabric, q1, qd1, inputs)
+    return q1, qd1, new, _accept(start, new, q1, qd1, h, safety)
+
+
+def _accept(start: Evaluation, new: Evaluation, q: Tensor, qd: Tensor, h: Tensor, safety: Safety) -> Tensor:
+    """(B,) bool: the proposal (q, qd) with its evaluation ``new`` passes the safe step's tests against ``start``."""
+    eps = torch.finfo(q.dtype).eps
+    finite = torch.isfinite(torch.cat([q, qd, new.qdd, new.energy[:, None], new.barriers], -1)).all(-1)
+    inside = (new.barriers >= safety.fraction * start.barriers).all(-1)
+    tol = (safety.energy_rate * h + 1e3 * eps) * (1 + start.energy.abs())
+    # a barrier that starts approaching within the step switches its metric on (eq. 135): the step's velocity came
+    # from the unswitched (finite) acceleration, and its energy weighted by the new metric is not a rise
+    switched = (start.rates >= 0) & (new.rates < 0)
+    energy = new.energy - (new.barrier_energies * switched).sum(-1)
+    return finite & inside & (energy <= start.energy + tol)
+
+
+def _pick(ok: Tensor, a: Tensor, b: Tensor) -> Tensor:
+    """Rows of ``a`` where ``ok`` (B,), else of ``b``."""
+    return torch.where(ok.view(-1, *(1,) * (a.ndim - 1)), a, b)
+
+
+def safe_step(
+    fabric: Fabric,
+    q: Tensor,
+    qd: Tensor,
+    dt: float,
+    method: str = "rk4",
+    safety: Safety = Safety(),
+    first: Evaluation | None = None,
+    **inputs,
+) -> tuple[Tensor, Tensor, Evaluation, StepReport]:
+    """One safe step of ``fabric`` over ``dt`` (module docstring): (q, qd) at t + dt (B, n), the fabric's
+    ``Evaluation`` there and the per-row ``StepReport``. ``first``: the evaluation at (q, qd) if known (checked
+    otherwise: the start must be strictly inside every barrier)."""
+    B = q.shape[0]
+    start = evaluate(fabric, q, qd, inputs) if first is None else first
+    left = torch.full((B,), float(dt), dtype=q.dtype, device=q.device)  # time still to integrate
+    h = left.clone()
+    substeps = torch.zeros(B, dtype=torch.int64, device=q.device)
+    rejected, proposals = torch.zeros_like(substeps), torch.zeros_like(substeps)
+    stalled, streak = torch.zeros(B, dtype=torch.bool, device=q.device), torch.ones(B, dtype=torch.bool, device=q.device)
+    smallest = float(dt) / 2**safety.max_halvings
+    state = (q, qd, *start.fields())
+    while True:
+        running = left > 0
+        if not bool(running.any()):
+            break
+        every = bool(running.all())
+        idx = torch.arange(B, device=q.device) if every else torch.nonzero(running).flatten()
+        rows = [v if every else v[idx] for v in state]
+        sub = inputs if every else {k: take_rows(v, idx, B) for k, v in inputs.items()}
+        hh = h[idx]
+        q1, qd1, new, ok = propose(fabric, rows[0], rows[1], hh, method, Evaluation(*rows[2:]), sub, safety)
+        proposals = proposals.index_add(0, idx, torch.ones_like(idx))
+        proposed = (q1, qd1, *new.fields())
+        state = tuple(s.index_copy(0, idx, _pick(ok, a, r)) for s, a, r in zip(state, proposed, rows))
+        rest = torch.where(ok, left[idx] - hh, left[idx])
+        left = left.index_copy(0, idx, torch.where(rest < 0.5 * smallest, torch.zeros_like(rest), rest))
+        substeps = substeps.index_add(0, idx, ok.long())
+        rejected = rejected.index_add(0, idx, (~ok).long())
+        # halve on a rejection; grow again only after two accepted proposals in a row (no accept/reject ping-pong)
+        grown = torch.where(ok, torch.where(streak[idx], (2 * hh).clamp_max(float(dt)), hh), 0.5 * hh)
+        h, streak = h.index_copy(0, idx, torch.minimum(grown, left[idx])), streak.index_copy(0, idx, ok)
+        stuck = (left > 0) & ((h < smallest) | (proposals >= safety.max_proposals))
+        if bool(stuck.any()):
+            stalled, left = stalled | stuck, torch.where(stuck, torch.zeros_like(left), left)
+            state = (state[0], torch.where(stuck[:, None], torch.zeros_like(state[1]), state[1]), *state[2:])
+    q, qd = state[0], state[1]
+    end = Evaluation(*state[2:])
+    if bool(stalled.any()):  # the held rows' evaluation at rest (they are interior)
+        idx = torch.nonzero(stalled).flatten()
+        rest = evaluate(fabric, q[idx], qd[idx], {k: take_rows(v, idx, B) for k, v in inputs.items()})
+        end = Evaluation(*(a.index_copy(0, idx, b) for a, b in zip(end.fields(), rest.fields())))
+    return q, qd, end, StepReport(substeps, rejected, stalled)
+
+
+def _plain_step(accel: Accel, q: Tensor, qd: Tensor, dt: float, method: str, inputs: dict) -> tuple[Tensor, Tensor]:
+    q1, qd1 = _integrator(method)(accel, q, qd, dt, inputs, accel(q, qd, **inputs))
+    _check_result(q1, qd1)
+    return q1, qd1
+
+
+def _check_result(q: Tensor, qd: Tensor) -> None:
+    finite = torch.isfinite(torch.cat([q, qd], -1)).all(-1)
+    if not bool(finite.all()):
+        bad = torch.nonzero(~finite).flatten()[:8].tolist()
+        raise ValueError(f"the step's result is not finite at batch entries {bad} (accel diverged; try a smaller dt)")
+
+
+def step(
+    accel: Accel,
+    q: Tensor,
+    qd: Tensor,
+    dt: float,
+    method: str = "rk4",
+    return_report: bool = False,
+    safety: Safety = Safety(),
+    **inputs,
+):
     """One integration step of qdd = accel(q, qd, **inputs); returns (q, qd) at t + dt, each (B, n).
 
-    ``method``: "euler" (explicit), "semi_implicit" (symplectic Euler) or "rk4".
+    ``method``: "euler" (explicit), "semi_implicit" (symplectic Euler) or "rk4". A ``Fabric`` takes the safe step
+    (module docstring: every barrier distance stays positive, energy does not rise, any dt); ``return_report=True``
+    also returns its ``StepReport``. Other callables take the plain step (a non-finite result raises ValueError).
     """
     q, qd = check_state(q, qd)
-    return _integrator(method)(accel, q, qd, check_positive(dt, "dt"), inputs)
+    dt = check_positive(dt, "dt")
+    if not isinstance(accel, Fabric):
+        if return_report:
+            raise ValueError("return_report needs a Fabric (a plain accel function takes the plain step)")
+        return _plain_step(accel, q, qd, dt, method, inputs)
+    q, qd, _, report = safe_step(accel, q, qd, dt, method, safety, **inputs)
+    return (q, qd, report) if return_report else (q, qd)
 
 
 def rollout(
@@ -60,25 +268,31 @@ def rollout(
     steps: int,
     method: str = "rk4",
     checkpoint_every: int = 0,
-    **inputs: Tensor,
+    safety: Safety = Safety(),
+    **inputs,
 ) -> tuple[Tensor, Tensor]:
-    """Integrate ``steps`` steps; returns positions and velocities (B, steps + 1, n), start included.
+    """Integrate ``steps`` steps (safe steps for a ``Fabric``, see ``step``); returns positions and velocities
+    (B, steps + 1, n), start included.
 
     Differentiable end to end. Backprop memory grows with ``steps`` (every stage of every step is kept);
     ``checkpoint_every=k`` recomputes each block of k steps in the backward pass instead, storing
     only the block boundaries (about steps/k states) at the cost of one extra forward pass.
     """
     q, qd = check_state(q, qd)
-    if int(steps) != steps or steps < 0:
+    if isinstance(steps, bool) or int(steps) != steps or steps < 0:
         raise ValueError(f"steps must be a non-negative integer; got {steps}")
-    if int(checkpoint_every) != checkpoint_every or checkpoint_every < 0:
+    if isinstance(checkpoint_every, bool) or int(checkpoint_every) != checkpoint_every or checkpoint_every < 0:
         raise ValueError(f"checkpoint_every must be a non-negative integer; got {checkpoint_every}")
-    integrate, dt = _integrator(method), check_positive(dt, "dt")
+    _integrator(method)
+    dt, safe = check_positive(dt, "dt"), isinstance(accel, Fabric)
 
     def block(q: Tensor, qd: Tensor, k: int) -> tuple[Tensor, Tensor]:
-        qs, qds = [], []
+        qs, qds, first = [], [], None
         for _ in range(k):
-            q, qd = integrate(accel, q, qd, dt, inputs)
+            if safe:
+                q, qd, first, _ = safe_step(accel, q, qd, dt, method, safety, first, **inputs)
+            else:
+                q, qd = _plain_step(accel, q, qd, dt, method, inputs)
             qs.append(q)
             qds.append(qd)
         return torch.stack(qs, 1), torch.stack(qds, 1)

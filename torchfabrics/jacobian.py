@@ -56,7 +56,7 @@ def metric_times(metric: Tensor, J: Tensor) -> Tensor:
     if metric.ndim == 3:
         return metric @ J
     B, P, d, _ = metric.shape
-    Jp = J.view(B, P, 1, d, -1)  # row e of point p's block: Jp[:, p, :, e]
+    Jp = J.view(B, P, 1, d, J.shape[-1])  # row e of point p's block: Jp[:, p, :, e]
     out = metric[..., :1] * Jp[:, :, :, 0]  # (B, P, d, n): sum_e G_ce J_e, one multiply-add per e
     for e in range(1, d):
         out = torch.addcmul(out, metric[..., e : e + 1], Jp[:, :, :, e])
@@ -216,8 +216,8 @@ class PointRows(Jacobian):
     def times(self, J: Tensor) -> Tensor:
         """The rows times a (B, P d, n) point Jacobian, (B, P K, n)."""
         d, K, B, P = self.a.shape
-        Jp = J.view(B, P, d, -1).movedim(2, 0).unsqueeze(1)  # (d, 1, B, P, n)
-        return (self.a.unsqueeze(-1) * Jp).sum(0).permute(1, 2, 0, 3).reshape(B, P * K, -1)
+        Jp = J.view(B, P, d, J.shape[-1]).movedim(2, 0).unsqueeze(1)  # (d, 1, B, P, n); sizes explicit: B may be 0
+        return (self.a.unsqueeze(-1) * Jp).sum(0).permute(1, 2, 0, 3).reshape(B, P * K, J.shape[-1])
 
     def pull(self, metric: Tensor | None, forces: Tensor) -> tuple[Tensor | None, Tensor]:
         d, K, B, P = self.a.shape
@@ -228,11 +228,15 @@ class PointRows(Jacobian):
             weighted = self.a * self._per_point(metric)  # (d, K, B, P)
             G = (weighted.unsqueeze(1) * self.a.unsqueeze(0)).sum(2)  # (d, d, B, P)
             metric = G.permute(2, 3, 0, 1)  # (B, P, d, d)
+        columns = forces.shape[-1]
         Fk = self._per_point(forces).movedim(-1, 0).unsqueeze(0)  # (1, k, K, B, P)
-        F = self.a[:, None, 0] * Fk[:, :, 0]  # (d, k, B, P): sum_k a_pk F_pk, one multiply-add per sphere
+        if K == 0:  # no spheres: no force (explicit sizes: B or P may be 0 too)
+            F = forces.new_zeros(d, columns, B, P)
+        else:
+            F = self.a[:, None, 0] * Fk[:, :, 0]  # (d, k, B, P): sum_k a_pk F_pk, one multiply-add per sphere
         for k in range(1, K):
             F = torch.addcmul(F, self.a[:, None, k], Fk[:, :, k])
-        return metric, F.permute(2, 3, 0, 1).reshape(B, P * d, -1)
+        return metric, F.permute(2, 3, 0, 1).reshape(B, P * d, columns)
 
 
 def assemble(specs: list[tuple[Jacobian, Tensor | None, Tensor]], n: int) -> tuple[Tensor, Tensor]:

@@ -69,7 +69,7 @@ class FabricLayer(nn.Module):
         if not isinstance(fabric, Fabric):
             raise TypeError(f"fabric must be a torchfabrics.Fabric; got {type(fabric).__name__}")
         self.fabric, self.steps = fabric, _count(steps, "steps")
-        if method not in INTEGRATORS:
+        if not isinstance(method, str) or method not in INTEGRATORS:
             raise ValueError(f"unknown integrator method {method!r}; valid: {sorted(INTEGRATORS)}")
         if self.steps and dt is None:
             raise ValueError("dt is needed for a rollout (steps > 0)")

@@ -32,6 +32,10 @@ class FunctionPotential(Potential):
 
     def __init__(self, fn: Callable[[Tensor], Tensor], elementwise: bool = False):
         super().__init__()
+        if not callable(fn):
+            raise TypeError(f"fn must be a callable psi(x); got {type(fn).__name__}")
+        if not isinstance(elementwise, bool):
+            raise TypeError(f"elementwise must be a bool; got {elementwise!r}")
         self.fn, self.elementwise = fn, elementwise
 
     def forward(self, x: Tensor) -> Tensor:

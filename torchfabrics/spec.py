@@ -6,6 +6,7 @@ weighted average of accelerations (eq. 6-7), energization (Prop. 4.22, eq. 41-43
 
 from __future__ import annotations
 
+import functools
 from dataclasses import dataclass
 
 import torch
@@ -24,29 +25,110 @@ def dot(a: Tensor, b: Tensor) -> Tensor:
     return (a * b).sum(-1)
 
 
+NEAR_SINGULAR = 2.0**-8  # a metric is near-singular when its estimated condition number exceeds this / eps
+
+
 def solve(M: Tensor, rhs: Tensor) -> Tensor:
     """Solve M x = rhs for (B, n, n) metrics and (B, n) or (B, n, k) right-hand sides.
 
     A singular metric raises ``ValueError`` naming the batch entries: a fabric needs a positive definite
-    root metric, which a base inertia leaf guarantees (paper Sec. 10.3.2). Non-finite inputs (a diverged
-    state) raise ``ValueError`` saying so.
+    root metric, which a base inertia leaf guarantees (paper Sec. 10.3.2). So does a near-singular one, whose
+    solution would be rounding noise (e.g. an end-effector attractor alone on a redundant arm: 1e17 accelerations):
+    its condition number, estimated as ``condition_estimate`` does, exceeds ``NEAR_SINGULAR`` / eps of the dtype
+    (1.8e13 in float64, 3.3e4 in float32). Non-finite inputs (a diverged state) raise ``ValueError`` saying so.
+    These value checks run only while ``data_checks()`` is on; they add two columns to the one LU solve.
     """
     vec = rhs.ndim == M.ndim - 1
-    x, info = torch.linalg.solve_ex(M, rhs.unsqueeze(-1) if vec else rhs)
-    if data_checks() and (not bool(torch.isfinite(x).all()) or bool(info.any())):
-        given = torch.isfinite(M).flatten(1).all(-1) & torch.isfinite(rhs).flatten(1).all(-1)
-        if not bool(given.all()):
-            idx = torch.nonzero(~given).flatten()[:8].tolist()
-            raise ValueError(
-                f"non-finite root metric or forces at batch entries {idx}: the state has diverged or left the "
-                "domain of a task map (try a smaller dt)"
-            )
-        idx = torch.nonzero((info != 0) | ~torch.isfinite(x).flatten(1).all(-1)).flatten()[:8].tolist()
-        raise ValueError(
-            f"singular root metric at batch entries {idx}: a fabric needs a positive definite metric; "
-            "add a base inertia leaf (torchfabrics.components.BaseInertia, paper Sec. 10.3.2)"
-        )
+    b = rhs.unsqueeze(-1) if vec else rhs
+    check = data_checks()
+    probe = check and b.shape[:-1] == M.shape[:-1]  # probe columns share the factorization of M
+    if probe:
+        scale, columns = _probes(M)
+        b = torch.cat([b, columns], -1)
+    x, info = torch.linalg.solve_ex(M, b)
+    if check:
+        if probe:
+            cond = _condition(scale, x[..., -2:])
+            x = x[..., :-2]
+        else:
+            cond = condition_estimate(M)
+        _raise_if_singular(M, rhs, x, info, cond)
     return x.squeeze(-1) if vec else x
+
+
+@functools.lru_cache(maxsize=64)
+def _probe_vectors(n: int) -> Tensor:
+    """Two unit probe vectors (n, 2), float64: p_i = sqrt(prime_i) and (-1)^i sqrt(prime_i). Square roots of distinct
+    primes have no rational relation, so no null vector with rational entries (e.g. e_i - e_j: two coordinates that
+    move together) is orthogonal to them, as it would be to the vector of ones."""
+    primes, k = [], 2
+    while len(primes) < n:
+        if all(k % p for p in primes if p * p <= k):
+            primes.append(k)
+        k += 1
+    root = torch.tensor(primes, dtype=torch.float64).sqrt()
+    sign = 1.0 - 2.0 * (torch.arange(n) % 2).double()
+    p = torch.stack([root, sign * root], -1)
+    return p / p.norm(dim=0)
+
+
+def _probes(M: Tensor) -> tuple[Tensor, Tensor]:
+    """The Jacobi scale s = |diag M|^-1/2 (*, n) and the two probe columns D^1/2 p (*, n, 2) (``_probe_vectors``)
+    whose solutions give ``_condition``."""
+    with torch.no_grad():
+        d = M.detach().diagonal(dim1=-2, dim2=-1).abs()
+        s = torch.where(d > 0, d, torch.ones_like(d)).rsqrt()  # (*, n)
+        p = _probe_vectors(M.shape[-1]).to(device=M.device, dtype=M.dtype)
+        return s, p / s.unsqueeze(-1)
+
+
+def _condition(s: Tensor, y: Tensor) -> Tensor:
+    """max_k |S^-1 p_k| (*,) from the probe solutions y = M^-1 D^1/2 p (*, n, 2): with S = D^-1/2 M D^-1/2 (unit
+    diagonal, so |S| is in [1, n] when M is positive definite), a lower bound on cond(S), tight when M is
+    near-singular (the probes' component along the null direction dominates)."""
+    with torch.no_grad():
+        return torch.linalg.vector_norm(y.detach() / s.unsqueeze(-1), dim=-2).amax(-1)
+
+
+def condition_estimate(M: Tensor) -> Tensor:
+    """A cheap estimate (B,) of the condition number of the Jacobi-scaled metric D^-1/2 M D^-1/2 (D = diag M) of
+    (B, n, n) metrics: one LU solve with two probe columns (``solve`` shares its factorization). Inf where M is
+    exactly singular."""
+    s, columns = _probes(M)
+    with torch.no_grad():
+        y, info = torch.linalg.solve_ex(M.detach(), columns)
+        cond = _condition(s, y)
+        return torch.where((info == 0) & torch.isfinite(cond), cond, torch.full_like(cond, float("inf")))
+
+
+def _raise_if_singular(M: Tensor, rhs: Tensor, x: Tensor, info: Tensor, cond: Tensor) -> None:
+    """``solve``'s value checks, one device sync when nothing is wrong."""
+    limit = NEAR_SINGULAR / torch.finfo(M.dtype).eps
+    bad = (info != 0) | ~torch.isfinite(x).flatten(info.ndim).all(-1) | ~(cond <= limit)
+    if not bool(bad.any()):
+        return
+    given = torch.isfinite(M).flatten(info.ndim).all(-1) & torch.isfinite(rhs).flatten(info.ndim).all(-1)
+    if not bool(given.all()):
+        idx = torch.nonzero(~given.flatten()).flatten()[:8].tolist()
+        raise ValueError(
+            f"non-finite root metric or forces at batch entries {idx}: the state has diverged or left the "
+            "domain of a task map (try a smaller dt)"
+        )
+    hint = "add a base inertia leaf (torchfabrics.components.BaseInertia, paper Sec. 10.3.2)"
+    singular = ((info != 0) | ~torch.isfinite(x).flatten(info.ndim).all(-1)).flatten()
+    if bool(singular.any()):
+        idx = torch.nonzero(singular).flatten()[:8].tolist()
+        raise ValueError(
+            f"singular root metric at batch entries {idx}: a fabric needs a positive definite metric; {hint}"
+        )
+    near = bad.flatten()
+    idx = torch.nonzero(near).flatten()[:8].tolist()
+    worst = float(cond.flatten()[near].max())
+    raise ValueError(
+        f"near-singular root metric at batch entries {idx} (estimated condition number {worst:.2g} > {limit:.2g}, "
+        f"the limit for {M.dtype}): its solution would be rounding noise; a fabric needs a positive definite "
+        f"metric; {hint}{', or use float64' if M.dtype != torch.float64 else ''}"
+    )
 
 
 @dataclass(frozen=True)

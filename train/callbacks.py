@@ -3,6 +3,9 @@
 from __future__ import annotations
 
 import json
+import math
+import os
+import shutil
 import time
 from pathlib import Path
 
@@ -13,6 +16,12 @@ from .config import RunConfig
 from .evaluation import evaluate, read_csv, write_csv
 
 CHECKPOINT = "checkpoint"  # folder of the latest checkpoint in a run directory
+PREVIOUS = "checkpoint.prev"  # the checkpoint before it: where a run resumes if the latest is corrupted
+STAGING = "checkpoint.tmp"  # a checkpoint being written (swapped in by renames once complete)
+
+
+class CorruptCheckpoint(ValueError):
+    """A checkpoint file that cannot be read; the message names the file."""
 
 
 class Clock:
@@ -67,7 +76,8 @@ class CurveCallback(BaseCallback):
 
 class CheckpointCallback(BaseCallback):
     """Every ``every`` env steps, replace ``folder``'s checkpoint: ``model.zip``, the replay buffer of an
-    off-policy agent (``replay_buffer.pkl``) and ``state.json`` (steps, wall_s, cpu_s), written last."""
+    off-policy agent (``replay_buffer.pkl``) and ``state.json`` (steps, wall_s, cpu_s), written last
+    (``save_checkpoint``: atomically, keeping the previous checkpoint in ``checkpoint.prev``)."""
 
     def __init__(self, folder: Path, every: int, clock: Clock):
         super().__init__()
@@ -84,19 +94,55 @@ class CheckpointCallback(BaseCallback):
         return True
 
 
+def write_atomic(path: Path, text: str) -> None:
+    """Write ``text`` to ``path`` through a temporary file and ``os.replace``: readers see the old or the new file,
+    never a partial one."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    tmp.write_text(text)
+    os.replace(tmp, path)
+
+
 def save_checkpoint(model, folder: Path, clock: Clock) -> None:
-    """Write ``model`` (and its replay buffer) to ``folder``; ``state.json`` is written last, so a
-    checkpoint without it is incomplete and ignored."""
-    folder.mkdir(parents=True, exist_ok=True)
-    (folder / "state.json").unlink(missing_ok=True)
-    model.save(folder / "model.zip")
+    """Write ``model`` (and its replay buffer) as the checkpoint ``folder``, atomically: the files go to a staging
+    folder (``state.json`` last), then renames move the current checkpoint to ``<folder>.prev`` (replacing the one
+    before) and the staging folder to ``folder``. A crash at any point leaves a complete checkpoint in ``folder``
+    or ``<folder>.prev``; a checkpoint without ``state.json`` is incomplete and ignored."""
+    staging, previous = folder.with_name(f"{folder.name}.tmp"), folder.with_name(f"{folder.name}.prev")
+    shutil.rmtree(staging, ignore_errors=True)
+    staging.mkdir(parents=True)
+    model.save(staging / "model.zip")
     if isinstance(model, OffPolicyAlgorithm):
-        model.save_replay_buffer(folder / "replay_buffer.pkl")
+        model.save_replay_buffer(staging / "replay_buffer.pkl")
     state = {"steps": int(model.num_timesteps), **clock.times()}
-    (folder / "state.json").write_text(json.dumps(state))
+    write_atomic(staging / "state.json", json.dumps(state))
+    if folder.exists():
+        shutil.rmtree(previous, ignore_errors=True)
+        os.replace(folder, previous)
+    os.replace(staging, folder)
 
 
 def load_state(folder: Path) -> dict | None:
-    """``state.json`` of a complete checkpoint in ``folder``, or None."""
+    """``state.json`` of a complete checkpoint in ``folder``, or None (no checkpoint, or an incomplete one).
+
+    Raises ``CorruptCheckpoint`` naming the file if it is not a JSON object with ``steps`` (an int >= 0) and
+    ``wall_s``, ``cpu_s`` (finite numbers >= 0)."""
     path = folder / "state.json"
-    return json.loads(path.read_text()) if path.exists() else None
+    if not path.exists():
+        return None
+    try:
+        state = json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise CorruptCheckpoint(f"corrupted checkpoint file {path}: {type(error).__name__}: {error}") from None
+    steps = state.get("steps") if isinstance(state, dict) else None
+    times = [state.get(key) for key in ("wall_s", "cpu_s")] if isinstance(state, dict) else [None]
+    valid_steps = isinstance(steps, int) and not isinstance(steps, bool) and steps >= 0
+    valid_times = all(_seconds(t) for t in times)
+    if not (valid_steps and valid_times):
+        raise CorruptCheckpoint(
+            f"corrupted checkpoint file {path}: expected {{'steps': int >= 0, 'wall_s': s, 'cpu_s': s}}; got {state!r}"
+        )
+    return state
+
+
+def _seconds(value) -> bool:
+    return isinstance(value, int | float) and not isinstance(value, bool) and math.isfinite(value) and value >= 0

@@ -10,6 +10,7 @@ key raises ``ValueError`` and a wrong type ``TypeError``, both naming the key (`
 from __future__ import annotations
 
 import dataclasses
+import math
 import typing
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,7 +21,7 @@ import yaml
 from torchfabrics.envs import ENVS  # also registers the env ids
 from torchfabrics.envs.core import ACTION_MODES, make_config
 
-from .algos import ALGORITHMS, HYPERPARAMS, POLICY_KWARGS
+from .algos import ACTIVATIONS, ALGORITHMS, HYPERPARAMS, POLICY_KWARGS
 
 CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"  # the repository's configs/ (editable install)
 EVAL_SEED = 2**40  # evaluation episodes' seeds start here: far from every training seed
@@ -126,6 +127,79 @@ def _check_positive(value: int, key: str, allow_zero: bool = False) -> None:
         raise ValueError(f"{key} must be {'>= 0' if allow_zero else '>= 1'}; got {value}")
 
 
+INF = math.inf
+# the ranges of the numeric hyperparameters and policy options, as (low, high, low_open, high_open); every float
+# must also be finite. SB3 accepts most out-of-range values silently (gamma 2 diverges, n_steps 0 never learns).
+RANGES: dict[str, tuple[float, float, bool, bool]] = {
+    "learning_rate": (0, INF, True, True),
+    "n_steps": (1, INF, False, True),
+    "batch_size": (1, INF, False, True),
+    "n_epochs": (1, INF, False, True),
+    "gamma": (0, 1, True, False),
+    "gae_lambda": (0, 1, False, False),
+    "clip_range": (0, INF, True, True),
+    "clip_range_vf": (0, INF, True, True),
+    "ent_coef": (0, INF, False, True),
+    "vf_coef": (0, INF, False, True),
+    "max_grad_norm": (0, INF, True, True),
+    "sde_sample_freq": (-1, INF, False, True),  # -1: only at the start of each rollout
+    "target_kl": (0, INF, True, True),
+    "buffer_size": (1, INF, False, True),
+    "learning_starts": (0, INF, False, True),
+    "tau": (0, 1, True, False),
+    "train_freq": (1, INF, False, True),
+    "gradient_steps": (-1, INF, False, True),  # -1: as many as env steps; 0 is refused below
+    "target_update_interval": (1, INF, False, True),
+    "target_entropy": (-INF, INF, True, True),
+    "log_std_init": (-INF, INF, True, True),
+    "n_critics": (1, INF, False, True),
+}
+
+
+def check_range(value: Any, key: str, name: str | None = None) -> None:
+    """A number within ``RANGES[name]`` (default: the last part of ``key``) and finite; raises ValueError naming
+    ``key`` and the range. Strings (``"auto"``) are checked by ``check_keyword``."""
+    if isinstance(value, str):
+        return check_keyword(value, key)
+    low, high, low_open, high_open = RANGES[key.rsplit(".", 1)[-1] if name is None else name]
+    below = value <= low if low_open else value < low
+    above = value >= high if high_open else value > high
+    if not math.isfinite(value) or below or above:
+        interval = f"{'(' if low_open else '['}{low:g}, {high:g}{')' if high_open else ']'}"
+        raise ValueError(f"{key} must be a finite number in {interval}; got {value!r}")
+    if key.endswith("gradient_steps") and value == 0:
+        raise ValueError(f"{key} must be >= 1 or -1 (as many as env steps); got 0: the agent would never learn")
+
+
+def check_keyword(value: str, key: str) -> None:
+    """SAC's ``ent_coef`` ("auto" or "auto_<initial value > 0>") and ``target_entropy`` ("auto")."""
+    name = key.rsplit(".", 1)[-1]
+    if name == "ent_coef" and value.startswith("auto_"):
+        try:
+            initial = float(value[5:])
+        except ValueError:
+            initial = math.nan
+        if math.isfinite(initial) and initial > 0:
+            return
+    if value != "auto":
+        hint = " or 'auto_<initial value > 0>'" if name == "ent_coef" else ""
+        raise ValueError(f"{key} must be a number or 'auto'{hint}; got {value!r}")
+
+
+def _check_ranges(values: dict[str, Any], where: str) -> None:
+    for name, value in values.items():
+        key = f"{where}.{name}"
+        if name == "net_arch":
+            for i, width in enumerate(value):
+                if width < 1:
+                    raise ValueError(f"{key}[{i}] must be a layer width >= 1; got {width}")
+        elif name == "activation":
+            if value not in ACTIVATIONS:
+                raise ValueError(f"{key} must be one of {sorted(ACTIVATIONS)}; got {value!r}")
+        elif name in RANGES:
+            check_range(value, key)
+
+
 def check_env_kwargs(env_id: str, data: Any) -> dict[str, Any]:
     """``env_kwargs`` for ``env_id``, checked by name, type and the env config's own range checks."""
     if env_id not in ENVS:
@@ -141,6 +215,8 @@ def check_env_kwargs(env_id: str, data: Any) -> dict[str, Any]:
         make_config(config_class, {k: v for k, v in kwargs.items() if k not in ENV_OPTIONS})
     except ValueError as error:
         raise ValueError(f"env_kwargs: {error}") from None
+    except TypeError as error:
+        raise TypeError(f"env_kwargs: {error}") from None
     return kwargs
 
 
@@ -163,6 +239,8 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     values["env_kwargs"] = check_env_kwargs(values["env"], _section(data, "env_kwargs"))
     values["hyperparams"] = _check_mapping(_section(data, "hyperparams"), HYPERPARAMS[algo], "hyperparams")
     values["policy_kwargs"] = _check_mapping(_section(data, "policy_kwargs"), POLICY_KWARGS[algo], "policy_kwargs")
+    _check_ranges(values["hyperparams"], "hyperparams")
+    _check_ranges(values["policy_kwargs"], "policy_kwargs")
     eval_hints = typing.get_type_hints(EvalConfig)
     values["eval"] = EvalConfig(**_check_mapping(_section(data, "eval"), eval_hints, "eval"))
     for key in ("total_steps", "num_envs", "threads"):
@@ -171,7 +249,24 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     _check_positive(values["eval"].every, "eval.every", allow_zero=True)
     _check_positive(values["eval"].episodes, "eval.episodes")
     _check_positive(values["eval"].final_episodes, "eval.final_episodes")
+    _check_seeds(values)
     return RunConfig(**values)
+
+
+SEED_LIMIT = 2**63  # env seeds are ints in [0, 2**63) (torchfabrics.envs.base.check_seed)
+
+
+def _check_seeds(values: dict[str, Any]) -> None:
+    """The run seed s trains on env seeds s * TRAIN_SEED_STRIDE + i and evaluation episode i is seeded
+    eval.seed + i: all must be valid env seeds."""
+    seed, num_envs = values.get("seed", 0), values.get("num_envs", 16)
+    top = (SEED_LIMIT - num_envs) // TRAIN_SEED_STRIDE
+    if not 0 <= seed <= top:
+        raise ValueError(f"seed must be in [0, {top}] (env seeds seed * 2**20 + i must be < 2**63); got {seed}")
+    episodes = max(values["eval"].episodes, values["eval"].final_episodes)
+    eval_seed = values["eval"].seed
+    if not 0 <= eval_seed <= SEED_LIMIT - episodes:
+        raise ValueError(f"eval.seed must be in [0, 2**63 - {episodes}] (episode i: eval.seed + i); got {eval_seed}")
 
 
 def config_path(name: str | Path) -> Path:

@@ -23,14 +23,24 @@ from torchfabrics.envs.rng import mix
 from torchfabrics.envs.sb3 import make_sb3_env
 
 from .algos import ALGORITHMS, make_model
-from .callbacks import CHECKPOINT, CheckpointCallback, Clock, CurveCallback, load_state
+from .callbacks import (
+    CHECKPOINT,
+    PREVIOUS,
+    STAGING,
+    CheckpointCallback,
+    Clock,
+    CorruptCheckpoint,
+    CurveCallback,
+    load_state,
+    write_atomic,
+)
 from .config import TRAIN_SEED_STRIDE, RunConfig, load_config, save_config
 from .evaluation import evaluate, write_csv
 
 log = logging.getLogger(__name__)
 
 RUN_FILES = ("config.yaml", "curve.csv", "model.zip", "eval.csv", "summary.json")
-RUN_FOLDERS = (CHECKPOINT, "tb")
+RUN_FOLDERS = (CHECKPOINT, PREVIOUS, STAGING, "tb")
 
 
 def train_env_seed(config: RunConfig, steps_done: int = 0) -> int:
@@ -72,14 +82,17 @@ def train(config: RunConfig, run_dir: Path, progress_bar: bool = True, overwrite
     _prepare(config, run_dir, overwrite)
     if (run_dir / "summary.json").exists():
         log.info("%s: done already (%s)", config.name, run_dir)
-        return json.loads((run_dir / "summary.json").read_text())
+        return _read_summary(run_dir / "summary.json")
     torch.set_num_threads(config.threads)
-    state = load_state(run_dir / CHECKPOINT)
-    steps_done = state["steps"] if state else 0
     env = VecMonitor(make_sb3_env(config.env, config.num_envs, **config.env_kwargs))
+    try:
+        model, state, folder = resume(config, run_dir, env)
+    except CorruptCheckpoint:
+        env.close()
+        raise
+    steps_done = state["steps"] if state else 0
     if state:
-        log.info("%s: resuming at %d steps from %s", config.name, steps_done, run_dir / CHECKPOINT)
-        model = load_agent(config, run_dir / CHECKPOINT / "model.zip", env)
+        log.info("%s: resuming at %d steps from %s", config.name, steps_done, folder)
         clock = Clock(state["wall_s"], state["cpu_s"])
     else:
         model = make_model(
@@ -104,11 +117,67 @@ def train(config: RunConfig, run_dir: Path, progress_bar: bool = True, overwrite
     write_csv(run_dir / "eval.csv", [{"name": config.name, "seed": config.seed, **metrics.row()}])
     summary = {"name": config.name, "seed": config.seed, "steps": int(model.num_timesteps), **times}
     summary["metrics"] = metrics.row()
-    (run_dir / "summary.json").write_text(json.dumps(summary, indent=1))
+    write_atomic(run_dir / "summary.json", json.dumps(summary, indent=1))
     log.info(
         "%s seed %d: %d steps, %.0f s wall, %.0f s CPU", config.name, config.seed, summary["steps"], *times.values()
     )
     return summary
+
+
+def resume(config: RunConfig, run_dir: Path, env) -> tuple[BaseAlgorithm | None, dict | None, Path | None]:
+    """The agent, ``state.json`` and folder of the newest readable checkpoint of ``run_dir``: the latest
+    (``checkpoint/``), or, if one of its files is corrupted (logged as a warning naming the file), the previous one
+    (``checkpoint.prev/``). (None, None, None) without a checkpoint; ``CorruptCheckpoint`` (a ValueError) naming the
+    files when every checkpoint is corrupted."""
+    errors = []
+    for folder in (run_dir / CHECKPOINT, run_dir / PREVIOUS):
+        try:
+            state = load_state(folder)
+            if state is None:
+                continue
+            model = _load_checkpoint_agent(config, folder, env)
+            if int(model.num_timesteps) != state["steps"]:
+                raise CorruptCheckpoint(
+                    f"corrupted checkpoint {folder}: model.zip holds {model.num_timesteps} steps, state.json "
+                    f"{state['steps']}"
+                )
+        except CorruptCheckpoint as error:
+            log.warning("%s: %s; trying the previous checkpoint", config.name, error)
+            errors.append(str(error))
+            continue
+        return model, state, folder
+    if errors:
+        raise CorruptCheckpoint(
+            f"no readable checkpoint in {run_dir}: {'; '.join(errors)} (train with overwrite=True to start over)"
+        )
+    return None, None, None
+
+
+def _load_checkpoint_agent(config: RunConfig, folder: Path, env) -> BaseAlgorithm:
+    """``load_agent`` of a checkpoint folder; any failure to read a file is a ``CorruptCheckpoint`` naming it."""
+    path = folder / "model.zip"
+    try:
+        model = ALGORITHMS[config.algo].load(path, env=env, device="cpu")
+    except Exception as error:  # zipfile, pickle, torch and SB3 raise many types on damaged files
+        raise CorruptCheckpoint(f"corrupted checkpoint file {path}: {type(error).__name__}: {error}") from None
+    buffer = folder / "replay_buffer.pkl"
+    if isinstance(model, OffPolicyAlgorithm):
+        if not buffer.exists():
+            raise CorruptCheckpoint(f"corrupted checkpoint {folder}: the off-policy agent's {buffer.name} is missing")
+        try:
+            model.load_replay_buffer(buffer)
+        except Exception as error:
+            raise CorruptCheckpoint(f"corrupted checkpoint file {buffer}: {type(error).__name__}: {error}") from None
+    return model
+
+
+def _read_summary(path: Path) -> dict[str, Any]:
+    try:
+        return json.loads(path.read_text())
+    except (OSError, UnicodeDecodeError, json.JSONDecodeError) as error:
+        raise ValueError(
+            f"corrupted run file {path}: {type(error).__name__}: {error} (train with overwrite=True to start over)"
+        ) from None
 
 
 def load_agent(config: RunConfig, path: Path, env=None) -> BaseAlgorithm:

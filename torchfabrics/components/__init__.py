@@ -17,6 +17,7 @@ from .obstacle_geometries import ChompGeometry, CircleBarrier, FinslerRepulsionG
 from .obstacles import SphereDistance, SphereObstacles, Spheres
 from .polar import Polar
 from .redundancy import QuadraticPotential, RedundancyResolution
+from .segments import SegmentDistance, SegmentObstacles, closest_on_segments, segment_gaps
 from .self_collision import SelfCollision, SelfCollisionDistance
 from .vortex import VortexGeometry, VortexSwitch, VortexWeight, Vortices
 
@@ -45,6 +46,8 @@ __all__ = [
     "RBFWeight",
     "RedundancyResolution",
     "RepulsionGeometry",
+    "SegmentDistance",
+    "SegmentObstacles",
     "SelfCollision",
     "SelfCollisionDistance",
     "SphereDistance",
@@ -56,4 +59,6 @@ __all__ = [
     "VortexWeight",
     "Vortices",
     "attractor",
+    "closest_on_segments",
+    "segment_gaps",
 ]

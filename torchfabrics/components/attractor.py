@@ -28,6 +28,8 @@ class GoalOffset(TaskMap):
 
     def __init__(self, name: str = "goal"):
         super().__init__()
+        if not isinstance(name, str) or not name.isidentifier():
+            raise TypeError(f"name must be an input name (a Python identifier); got {name!r}")
         self.inputs = (name,)
 
     def forward(self, y: Tensor, **inputs: Tensor) -> Tensor:

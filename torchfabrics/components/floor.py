@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_positive, check_tensor, data_checks
+from .._checks import check_array, check_instance, check_int, check_positive, check_real, check_tensor, data_checks
 from ..energy import Isotropic
 from ..fabric import Leaf
 from ..geometry import Geometry
@@ -22,11 +22,10 @@ from .barrier import BarrierLeaf
 
 def unit_normal(normal, dim: int) -> Tensor:
     """The plane's unit normal as a float64 (dim,) tensor; default (None): the last axis (y up in 2-D, z in 3-D)."""
-    if int(dim) != dim or dim < 1:
-        raise ValueError(f"dim must be a positive integer; got {dim}")
+    dim = check_int(dim, "dim", 1)
     if normal is None:
-        return torch.eye(int(dim), dtype=torch.float64)[-1]
-    n = torch.as_tensor(normal, dtype=torch.float64).flatten()
+        return torch.eye(dim, dtype=torch.float64)[-1]
+    n = check_array(normal, "normal", None).flatten()
     if n.shape != (dim,) or not bool(torch.isfinite(n).all()):
         raise ValueError(f"normal must be a finite vector of shape ({dim},); got {tuple(n.shape)}")
     length = torch.sqrt((n * n).sum())
@@ -46,8 +45,11 @@ class PlaneDistance(TaskMap):
     def __init__(self, points: TaskMap | None = None, normal=None, offset: float = 0.0, dim: int = 2, strict=False):
         super().__init__()
         self.register_buffer("normal", unit_normal(normal, dim))
-        self.points, self.dim, self.strict = Identity() if points is None else points, int(dim), bool(strict)
-        self.offset = float(offset)
+        check_instance(points, "points", TaskMap, optional=True)
+        if not isinstance(strict, bool):
+            raise TypeError(f"strict must be a bool; got {strict!r}")
+        self.points, self.dim, self.strict = Identity() if points is None else points, int(dim), strict
+        self.offset = check_real(offset, "offset")
         self.inputs = self.points.inputs
 
     def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
@@ -93,7 +95,8 @@ class FloorWeight(Potential):
     def __init__(self, normal=None, offset: float = 0.0, lam: float = 1.0, sigma: float = 0.2, dim: int = 2):
         super().__init__()
         self.register_buffer("normal", unit_normal(normal, dim))
-        self.offset, self.lam, self.sigma = float(offset), check_positive(lam, "lam"), check_positive(sigma, "sigma")
+        self.offset, self.lam = check_real(offset, "offset"), check_positive(lam, "lam")
+        self.sigma = check_positive(sigma, "sigma")
 
     def forward(self, x: Tensor) -> Tensor:
         check_tensor(x, "x", ("B", self.normal.numel()), finite=False)

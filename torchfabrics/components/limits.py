@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_tensor, data_checks
+from .._checks import check_array, check_tensor, data_checks
 from ..jacobian import ConstantJacobian, Linearization
 from ..maps import Jacobians, TaskMap
 from .barrier import BarrierLeaf
@@ -16,8 +16,7 @@ class LimitMargins(TaskMap):
 
     def __init__(self, lower, upper):
         super().__init__()
-        lower = torch.as_tensor(lower, dtype=torch.float64).flatten()
-        upper = torch.as_tensor(upper, dtype=torch.float64).flatten()
+        lower, upper = (_numbers(v, name) for v, name in ((lower, "lower"), (upper, "upper")))
         if lower.shape != upper.shape or lower.numel() == 0:
             raise ValueError(
                 f"lower and upper must be non-empty with equal shapes; got {tuple(lower.shape)}, {tuple(upper.shape)}"
@@ -50,6 +49,14 @@ class LimitMargins(TaskMap):
         check_tensor(q, "q", ("B", self.lower.numel()), finite=False)
         J = ConstantJacobian(self.sign.to(q), self.outer.to(q), q.shape[0])
         return Linearization(self(q), torch.cat([-qd, qd], -1), torch.zeros_like(J.apply(q)), J)
+
+
+def _numbers(value, name: str) -> Tensor:
+    """Limits as a flat float64 tensor (their finiteness is checked with a message naming both)."""
+    try:
+        return check_array(value, name, None).flatten()
+    except ValueError:  # non-finite: reported below
+        return torch.as_tensor(value, dtype=torch.float64).flatten()
 
 
 class JointLimits(BarrierLeaf):

@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_positive
+from .._checks import check_array, check_positive
 from ..energy import Isotropic
 from ..geometry import Geometry, PotentialGeometry
 from ..potential import Potential
@@ -25,7 +25,7 @@ class CircleBarrier(Potential):
 
     def __init__(self, center, radius: float, k: float = 0.5):
         super().__init__()
-        center = torch.as_tensor(center, dtype=torch.float64).flatten()
+        center = check_array(center, "center", None).flatten()
         if center.numel() == 0 or not bool(torch.isfinite(center).all()):
             raise ValueError(f"center must be a finite point of shape (d,); got {tuple(center.shape)}")
         self.register_buffer("center", center)

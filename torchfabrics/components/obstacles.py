@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from .._checks import check_tensor, data_checks
+from .._checks import check_array, check_instance, check_int, check_tensor, data_checks
 from ..jacobian import Linearization, PointRows, chain
 from ..maps import Identity, Jacobians, StructuredMap, TaskMap
 from .barrier import BarrierLeaf
@@ -64,9 +64,10 @@ class SphereDistance(StructuredMap):
 
     def __init__(self, points: TaskMap | None = None, dim: int = 2, radii=None):
         super().__init__()
-        self.points, self.dim = Identity() if points is None else points, int(dim)
+        check_instance(points, "points", TaskMap, optional=True)
+        self.points, self.dim = Identity() if points is None else points, check_int(dim, "dim", 1)
         if radii is not None:
-            radii = torch.as_tensor(radii, dtype=torch.float64).flatten()
+            radii = check_array(radii, "radii", None).flatten()
             if not bool((radii >= 0).all()):
                 raise ValueError("radii of the points must be >= 0")
         self.register_buffer("radii", radii)

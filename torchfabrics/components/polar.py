@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_tensor, data_checks
+from .._checks import check_array, check_tensor, data_checks
 from ..maps import Jacobians, TaskMap
 
 
@@ -19,7 +19,7 @@ class Polar(TaskMap):
 
     def __init__(self, center=(0.0, 0.0)):
         super().__init__()
-        center = torch.as_tensor(center, dtype=torch.float64).flatten()
+        center = check_array(center, "center", None).flatten()
         if center.shape != (2,) or not bool(torch.isfinite(center).all()):
             raise ValueError(f"center must be a finite point of shape (2,); got {tuple(center.shape)}")
         self.register_buffer("center", center)

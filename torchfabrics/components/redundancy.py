@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_positive, check_tensor
+from .._checks import check_instance, check_positive, check_tensor
 from ..energy import Euclidean
 from ..fabric import Leaf
 from ..geometry import PotentialGeometry
@@ -45,5 +45,6 @@ class RedundancyResolution(Leaf):
     """
 
     def __init__(self, q0, lam: float = 1.0, map: TaskMap | None = None):
+        check_instance(map, "map", TaskMap, optional=True)
         geometry = PotentialGeometry(QuadraticPotential(q0))
         super().__init__(Identity() if map is None else map, Euclidean(check_positive(lam, "lam")), geometry)

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import data_checks
+from .._checks import check_array, check_instance, check_int, data_checks
 from ..jacobian import DenseJacobian, Linearization
 from ..maps import StructuredMap, TaskMap
 from .barrier import BarrierLeaf
@@ -21,13 +21,15 @@ class SelfCollisionDistance(StructuredMap):
 
     def __init__(self, points: TaskMap, radii, pairs, dim: int = 3):
         super().__init__()
-        radii = torch.as_tensor(radii, dtype=torch.float64).flatten()
-        pairs = torch.as_tensor(pairs, dtype=torch.long)
+        check_instance(points, "points", TaskMap)
+        dim = check_int(dim, "dim", 1)
+        radii = check_array(radii, "radii", None).flatten()
         S = radii.numel()
         if not bool((radii > 0).all()):
             raise ValueError("radii must be > 0")
-        if pairs.ndim != 2 or pairs.shape[1] != 2 or pairs.shape[0] == 0:
-            raise ValueError(f"pairs must have shape (C, 2) with C >= 1; got {tuple(pairs.shape)}")
+        pairs = _pairs(pairs)
+        if pairs.ndim != 2 or pairs.shape[1] != 2:
+            raise ValueError(f"pairs must have shape (C, 2) (C = 0: no pair); got {tuple(pairs.shape)}")
         if not bool(((pairs >= 0) & (pairs < S)).all()) or bool((pairs[:, 0] == pairs[:, 1]).any()):
             raise ValueError(f"pairs must index two different spheres in [0, {S})")
         if getattr(points, "dim", None) not in (None, dim * S):
@@ -67,6 +69,19 @@ class SelfCollisionDistance(StructuredMap):
         uv = (u * vel).sum(0)  # xd (C, B)
         Jdqd = ((vel * vel).sum(0) * scale * scale - uv * uv) / (rho * scale) + (u * curv).sum(0)
         return Linearization(x.T.contiguous(), uv.T.contiguous(), Jdqd.T.contiguous(), DenseJacobian(J))
+
+
+def _pairs(pairs) -> torch.Tensor:
+    """Sphere index pairs as a long tensor; non-integer indices raise instead of being truncated."""
+    try:
+        values = torch.as_tensor(pairs)
+    except (TypeError, ValueError, RuntimeError) as error:
+        raise TypeError(f"pairs must be an integer array of shape (C, 2); got {pairs!r} ({error})") from None
+    if values.numel() == 0:  # [] or (0, 2): no pair
+        return torch.zeros(0, 2, dtype=torch.long)
+    if values.is_floating_point() or values.is_complex() or values.dtype == torch.bool:
+        raise TypeError(f"pairs must hold integer sphere indices; got dtype {values.dtype}")
+    return values.to(torch.long)
 
 
 class SelfCollision(BarrierLeaf):

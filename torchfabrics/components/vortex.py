@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_positive, check_tensor
+from .._checks import check_array, check_instance, check_int, check_positive, check_tensor
 from ..energy import Isotropic
 from ..fabric import Leaf
 from ..geometry import Geometry
@@ -31,8 +31,7 @@ class VortexSwitch(nn.Module):
 
     def __init__(self, centers, radius: float = 1.0):
         super().__init__()
-        centers = torch.as_tensor(centers, dtype=torch.float64)
-        check_tensor(centers, "centers", ("J", 2))
+        centers = check_array(centers, "centers", ("J", 2))
         self.register_buffer("centers", centers)
         self.radius = check_positive(radius, "radius")
 
@@ -52,7 +51,7 @@ class VortexWeight(Potential):
 
     def __init__(self, switch: VortexSwitch, mass: float = 1.0):
         super().__init__()
-        self.switch, self.mass = switch, check_positive(mass, "mass")
+        self.switch, self.mass = check_instance(switch, "switch", VortexSwitch), check_positive(mass, "mass")
 
     def forward(self, x: Tensor) -> Tensor:
         return 2 * self.mass * self.switch(x)[0].sum(-1)
@@ -66,7 +65,7 @@ class VortexGeometry(Geometry):
 
     def __init__(self, switch: VortexSwitch, signs, magnitudes):
         super().__init__()
-        J = switch.centers.shape[0]
+        J = check_instance(switch, "switch", VortexSwitch).centers.shape[0]
         signs = torch.as_tensor(signs, dtype=torch.float64).flatten()
         magnitudes = torch.as_tensor(magnitudes, dtype=torch.float64).flatten()
         if signs.shape != (J,) or not bool((signs.abs() == 1).all()):
@@ -97,6 +96,7 @@ class Vortices(Leaf):
     """
 
     def __init__(self, centers, signs, magnitudes, radius: float = 1.0, mass: float = 0.25, map: TaskMap | None = None):
+        check_instance(map, "map", TaskMap, optional=True)
         switch = VortexSwitch(centers, radius)
         geometry = VortexGeometry(switch, signs, magnitudes)
         super().__init__(Identity() if map is None else map, Isotropic(VortexWeight(switch, mass)), geometry)
@@ -112,12 +112,11 @@ class Vortices(Leaf):
         **kwargs,
     ) -> Vortices:
         """``count`` vortices with centres uniform in the box [low, high] (2,), random signs and f ~ U(magnitude)."""
-        if int(count) != count or count < 1:
-            raise ValueError(f"count must be a positive integer; got {count}")
-        low, high = torch.as_tensor(low, dtype=torch.float64), torch.as_tensor(high, dtype=torch.float64)
-        if low.shape != (2,) or high.shape != (2,) or not bool((low < high).all()):
+        count = check_int(count, "count", 1)
+        low, high = check_array(low, "low", (2,)), check_array(high, "high", (2,))
+        if not bool((low < high).all()):
             raise ValueError(f"low and high must be (2,) with low < high; got {low.tolist()}, {high.tolist()}")
-        f_lo, f_hi = (float(v) for v in magnitude)
+        f_lo, f_hi = check_array(magnitude, "magnitude", (2,)).tolist()
         if not 0 < f_lo <= f_hi:
             raise ValueError(f"magnitude must be a range (lo, hi) with 0 < lo <= hi; got {magnitude}")
         u = torch.rand(count, 4, dtype=torch.float64, generator=generator)  # (count, 4)

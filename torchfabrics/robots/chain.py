@@ -85,11 +85,19 @@ class KinematicChain:
                 f"joint_names; got {tuple(origins.shape)}, {tuple(axes.shape)}, {tuple(revolute.shape)}, "
                 f"{len(joint_names)} names"
             )
+        if not bool(torch.isfinite(origins).all()):
+            raise ValueError("origins must be finite (4, 4) transforms")
         if not bool(torch.allclose(axes.norm(dim=-1), torch.ones(n, dtype=torch.float64))):
             raise ValueError("axes must be unit vectors")
         self.n, self.joint_names, self.links = n, tuple(joint_names), dict(links)
-        self.lower = torch.as_tensor(lower, dtype=torch.float64).reshape(n)
-        self.upper = torch.as_tensor(upper, dtype=torch.float64).reshape(n)
+        self.lower = torch.as_tensor(lower, dtype=torch.float64).flatten()
+        self.upper = torch.as_tensor(upper, dtype=torch.float64).flatten()
+        if self.lower.shape != (n,) or self.upper.shape != (n,):
+            shapes = f"{tuple(self.lower.shape)}, {tuple(self.upper.shape)}"
+            raise ValueError(f"lower and upper must have shape ({n},); got {shapes}")
+        if bool((self.lower.isnan() | self.upper.isnan()).any()) or not bool((self.lower <= self.upper).all()):
+            limits = f"{self.lower.tolist()}, {self.upper.tolist()}"
+            raise ValueError(f"lower and upper must not be NaN, with lower <= upper; got {limits}")
         rev = revolute[:, None, None].double()
         skew = _skew(axes) * rev  # (n, 3, 3), zero for prismatic joints
         basis = torch.zeros(n, 3, 4, 4, dtype=torch.float64)  # M_j = I + sin K + (1 - cos) K^2 + q P
@@ -117,7 +125,7 @@ class KinematicChain:
         check_tensor(q, "q", ("B", self.n), finite=False)
         k, qt = self._k.like(q), q.mT  # (n, B)
         coef = torch.stack((qt.sin(), 1 - qt.cos(), qt), 1)  # (n, 3, B)
-        local = torch.baddbmm(k.origins, k.basis, coef).view(self.n, 4, 4, -1)  # (n, 4, 4, B): O_j M_j(q_j)
+        local = torch.baddbmm(k.origins, k.basis, coef).view(self.n, 4, 4, q.shape[0])  # (n, 4, 4, B): O_j M_j(q_j)
         T = [k.eye.expand_as(local[0]), local[0]]
         for j in range(1, self.n):
             T.append((T[-1][:, :, None] * local[j]).sum(1))  # T_j @ local_j

@@ -5,7 +5,8 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_tensor
+from .._checks import check_array, check_int, check_tensor
+from ..components.segments import SegmentDistance
 from ..maps import Jacobians, TaskMap
 
 
@@ -18,9 +19,12 @@ class PlanarPoints(TaskMap):
 
     def __init__(self, lengths, links, offsets, base=(0.0, 0.0)):
         super().__init__()
-        lengths = torch.as_tensor(lengths, dtype=torch.float64).flatten()
-        links = torch.as_tensor(links, dtype=torch.long).flatten()
-        offsets = torch.as_tensor(offsets, dtype=torch.float64).flatten()
+        lengths = check_array(lengths, "lengths", None).flatten()
+        links = check_array(links, "links", None).flatten()
+        if not bool((links == links.round()).all()):
+            raise ValueError(f"links must be integer link indices; got {links.tolist()}")
+        links = links.long()
+        offsets = check_array(offsets, "offsets", None).flatten()
         n = lengths.numel()
         if links.shape != offsets.shape or not bool(((links >= 0) & (links < n)).all()):
             raise ValueError(f"links must be indices in [0, {n}) with one offset each")
@@ -28,7 +32,7 @@ class PlanarPoints(TaskMap):
         coef = torch.where(idx < links[:, None], lengths, torch.zeros(()).double())
         coef = torch.where(idx == links[:, None], offsets[:, None], coef)  # (P, n)
         self.register_buffer("coef", coef)
-        self.register_buffer("base", torch.as_tensor(base, dtype=torch.float64).reshape(2))
+        self.register_buffer("base", check_array(base, "base", (2,)))
         self.n = n
 
     def forward(self, q: Tensor) -> Tensor:
@@ -45,9 +49,10 @@ class PlanarPoints(TaskMap):
         x = torch.einsum("pi,bid->bpd", coef, e) + self.base.to(q)
         # d point / d q_k = sum_{i >= k} c_pi e_i^perp
         tail = torch.einsum("pi,bid->bpid", coef, eperp).flip(2).cumsum(2).flip(2)  # (B, P, n, 2)
-        J = tail.permute(0, 1, 3, 2).reshape(B, -1, self.n)  # (B, 2P, n)
+        P = coef.shape[0]  # explicit sizes: B may be 0
+        J = tail.permute(0, 1, 3, 2).reshape(B, 2 * P, self.n)  # (B, 2P, n)
         Jdqd = -torch.einsum("pi,bid,bi->bpd", coef, e, thetad * thetad)
-        return x.reshape(B, -1), J, Jdqd.reshape(B, -1)
+        return x.reshape(B, 2 * P), J, Jdqd.reshape(B, 2 * P)
 
 
 class PlanarArm:
@@ -57,16 +62,16 @@ class PlanarArm:
     """
 
     def __init__(self, lengths=(1.0, 1.0, 1.0), lower=None, upper=None, base=(0.0, 0.0)):
-        self.lengths = torch.as_tensor(lengths, dtype=torch.float64).flatten()
+        self.lengths = check_array(lengths, "lengths", None).flatten()
         if self.lengths.numel() == 0 or not bool((self.lengths > 0).all()):
             raise ValueError(f"lengths must be positive; got {self.lengths.tolist()}")
         self.n = self.lengths.numel()
         full = torch.full((self.n,), torch.pi, dtype=torch.float64)
-        self.lower = -full if lower is None else torch.as_tensor(lower, dtype=torch.float64).flatten()
-        self.upper = full if upper is None else torch.as_tensor(upper, dtype=torch.float64).flatten()
+        self.lower = -full if lower is None else _limits(lower, "lower")
+        self.upper = full if upper is None else _limits(upper, "upper")
         if self.lower.shape != (self.n,) or self.upper.shape != (self.n,) or not bool((self.lower < self.upper).all()):
             raise ValueError(f"lower and upper must have shape ({self.n},) with lower < upper")
-        self.base = tuple(float(b) for b in base)
+        self.base = tuple(check_array(base, "base", (2,)).tolist())
 
     def points(self, links, offsets) -> PlanarPoints:
         """A map to points at ``offsets`` along ``links`` (B, 2P)."""
@@ -76,8 +81,31 @@ class PlanarArm:
         """The tip of the last link (B, 2)."""
         return self.points([self.n - 1], [float(self.lengths[-1])])
 
+    def joint_points(self) -> PlanarPoints:
+        """The base, the joints and the tip (B, 2 (n + 1)): the vertices of the arm's polyline."""
+        return self.points([0, *range(self.n)], [0.0, *(float(length) for length in self.lengths)])
+
+    def link_segments(self, radii=None) -> SegmentDistance:
+        """The scaled distances of the n links, as segments between the joints, to the input spheres
+        (B, n K) (``SegmentDistance``; ``radii`` (n,): link half-widths, making the links capsules)."""
+        return SegmentDistance(self.joint_points(), dim=2, radii=radii)
+
     def link_points(self, per_link: int = 2) -> PlanarPoints:
         """``per_link`` evenly spaced points on each link, tips included (B, 2 n per_link)."""
+        per_link = check_int(per_link, "per_link", 1)
         links = [i for i in range(self.n) for _ in range(per_link)]
         offsets = [float(self.lengths[i]) * (k + 1) / per_link for i in range(self.n) for k in range(per_link)]
         return self.points(links, offsets)
+
+
+def _limits(value, name: str) -> Tensor:
+    """Joint limits (n,) float64: numbers, not NaN (+-inf: an unlimited joint)."""
+    if isinstance(value, str | bytes):
+        raise TypeError(f"{name} must be an array of numbers; got {value!r}")
+    try:
+        limits = torch.as_tensor(value, dtype=torch.float64).flatten()
+    except (TypeError, ValueError, RuntimeError) as error:
+        raise TypeError(f"{name} must be an array of numbers; got {value!r} ({error})") from None
+    if bool(limits.isnan().any()):
+        raise ValueError(f"{name} must not hold NaN; got {limits.tolist()}")
+    return limits

@@ -86,6 +86,13 @@ class Robot:
         name: str = "robot",
         pk_chain=None,
     ):
+        if not isinstance(chain, KinematicChain):
+            raise TypeError(f"chain must be a KinematicChain; got {type(chain).__name__}")
+        for arg, value in (("end_link", end_link), ("name", name)):
+            if not isinstance(value, str):
+                raise TypeError(f"{arg} must be a str; got {value!r}")
+        if spheres is not None and not isinstance(spheres, CollisionSpheres):
+            raise TypeError(f"spheres must be a CollisionSpheres or None; got {type(spheres).__name__}")
         chain.locate(end_link)
         self.chain, self.end_link, self.spheres, self.name, self.pk_chain = chain, end_link, spheres, name, pk_chain
         mid = torch.where(torch.isfinite(chain.lower + chain.upper), (chain.lower + chain.upper) / 2, 0.0)

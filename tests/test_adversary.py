@@ -1,0 +1,87 @@
+"""Adversaries against the guarantee: a hill-climbing search over open-loop action sequences on the true geometry,
+and random valid env configs x starts near the boundaries x the mixed adversary (0 violations, 0 raises)."""
+
+import math
+import time
+
+import pytest
+import torch
+
+from torchfabrics.envs import PandaReachTask, PlanarArmTask, PointMassTask
+from torchfabrics.envs.adversary import hill_climb
+from torchfabrics.envs.policies import mixed
+from torchfabrics.envs.rng import uniform
+
+
+@pytest.mark.parametrize(
+    ("task_class", "scenes", "rounds"), [(PointMassTask, 8, 4), (PlanarArmTask, 6, 3)], ids=["PointMass", "PlanarArm"]
+)
+def test_hill_climbing_finds_no_violation_and_does_search(task_class, scenes, rounds):
+    result = hill_climb(task_class(), scenes=scenes, horizon=30, rounds=rounds, population=12, seed=1)
+    assert result.raises == 0 and result.violations == 0 and result.min_score > 0
+    assert bool((result.best <= result.greedy).all()) and bool((result.best < result.greedy).any())  # it searches
+
+
+def test_hill_climbing_on_the_panda_finds_no_violation():
+    result = hill_climb(PandaReachTask(), scenes=3, horizon=15, rounds=2, population=6, seed=2)
+    assert result.raises == 0 and result.violations == 0 and result.min_score > 0
+
+
+def test_the_same_search_finds_violations_without_the_fabric():
+    """In acceleration mode (no fabric) the adversary crashes the point mass within a few rounds: the search can
+    fail the test above."""
+    result = hill_climb(PointMassTask(action_mode="acceleration"), scenes=8, horizon=30, rounds=3, population=12)
+    assert result.violations > 0 and result.min_score < 0
+
+
+def near_boundary_starts(task, keys: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
+    """Sampled starts with one coordinate moved to within 1e-4 .. 1e-2 of a limit (rows that then touch an
+    obstacle keep their sampled start)."""
+    q, scene = task.sample(uniform(keys, task.draws, task.dtype, task.device))  # the scenes reset(keys) draws
+    B, n = q.shape
+    j = torch.randint(0, n, (B,), generator=gen)
+    upper = torch.rand(B, generator=gen) < 0.5
+    margin = (10 ** (-4 + 2 * torch.rand(B, generator=gen))).to(q.dtype)
+    edge = torch.where(upper, task.upper[j] - margin, task.lower[j] + margin)
+    moved = q.clone()
+    moved[torch.arange(B), j] = edge
+    ok = task.clearance(moved, scene) > 1e-3
+    return torch.where(ok[:, None], moved, q), scene
+
+
+def random_config(task_class, gen: torch.Generator) -> dict:
+    u = lambda lo, hi: float(lo + (hi - lo) * torch.rand(1, generator=gen))  # noqa: E731
+    config = {
+        "method": ["euler", "semi_implicit", "rk4"][int(torch.randint(0, 3, (1,), generator=gen))],
+        "dt": u(0.005, 0.05),
+        "substeps": int(torch.randint(1, 4, (1,), generator=gen)),
+        "damping_minimum": 10 ** u(-2, 0.3),
+        "attractor_gain": 10 ** u(0, 1.3),
+        "rest_barrier": 0.0 if u(0, 1) < 0.3 else 10 ** u(-4, -1.5),
+    }
+    if task_class is PointMassTask:
+        config["damping_radius"] = u(0.0, 2.0)
+    return config
+
+
+@pytest.mark.parametrize("task_class", [PointMassTask, PlanarArmTask], ids=["PointMass", "PlanarArm"])
+def test_random_valid_configs_and_near_boundary_starts_never_violate(task_class):
+    """3 random configs (any integrator, dt up to 0.05, damping down to the paper's 0.01, gains up to 20, no rest
+    barrier in 30 %), each with 32 starts near a limit under the mixed adversary for 25 steps (a longer run of more
+    configs: ``python -m bench.bench_guarantees``)."""
+    gen = torch.Generator().manual_seed(7)
+    for trial in range(3):
+        config = random_config(task_class, gen)
+        t0 = time.time()
+        task = task_class(**config)
+        keys = torch.arange(32) + 1000 * trial
+        q, _ = near_boundary_starts(task, keys, gen)
+        state, _ = task.reset(keys, options={"q": q})
+        assert float(task.limit_margin(state.q).min()) < 1e-2  # the starts are near a boundary
+        policy = mixed(32, seed=trial)
+        for _ in range(25):
+            state, _, _, _, info = task.step(state, policy(task, state))
+            assert not bool((info["collision"] | info["joint_limit_violation"]).any()), config
+            assert bool(torch.isfinite(state.q).all() and torch.isfinite(state.qd).all()), config
+        assert math.isfinite(float(info["energy"].max()))
+

@@ -1,0 +1,146 @@
+"""Barriers that cannot be reached: in continuous time (the complete barrier metric, eq. 134 amended) and in
+discrete time (the safe step of ``torchfabrics.integrate``), for every integrator and dt up to 0.1 s."""
+
+import pytest
+import torch
+
+import torchfabrics as tf
+from torchfabrics._checks import unchecked
+from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, Spheres, attractor
+from torchfabrics.integrate import INTEGRATORS, Safety, evaluate, safe_step
+
+D = torch.float64
+METHODS = sorted(INTEGRATORS)
+
+
+def pull(goal: torch.Tensor) -> tf.Forcing:
+    """psi = 0.1 |q - goal|^2: the issue's pull toward a goal outside the box."""
+    return tf.Forcing(tf.Identity(), tf.FunctionPotential(lambda x: 0.1 * ((x - goal) ** 2).sum(-1)))
+
+
+def box_fabric(goal: torch.Tensor, metric: str = "complete") -> tf.Fabric:
+    limits = JointLimits([-1.0, -1.0], [1.0, 1.0], metric=metric)
+    return tf.Fabric([BaseInertia(), limits], [pull(goal)], tf.Damping(minimum=0.5, gain=0.0)).double()
+
+
+def plain_rk4_margins(fabric: tf.Fabric, q: torch.Tensor, dt: float, horizon: float):
+    """Smallest limit margin per row over [0, horizon] and the first time it is <= 0 (None: never) of a plain RK4
+    rollout (no safe step: the continuous-time behaviour, up to RK4's error)."""
+    rk4, qd = INTEGRATORS["rk4"], torch.zeros_like(q)
+    smallest, crossed = torch.ones(q.shape[0], dtype=D), [None] * q.shape[0]
+    with unchecked():
+        for k in range(round(horizon / dt)):
+            q, qd = rk4(fabric, q, qd, dt, {}, fabric(q, qd))
+            margin = torch.nan_to_num((1 - q.abs()).amin(-1), nan=-1.0)
+            for i in torch.nonzero(margin <= 0).flatten().tolist():
+                crossed[i] = crossed[i] if crossed[i] is not None else (k + 1) * dt
+            smallest = torch.minimum(smallest, margin)
+            if all(t is not None for t in crossed):
+                break
+    return smallest, crossed
+
+
+def test_the_complete_metric_keeps_the_boundary_out_of_reach_and_the_papers_does_not():
+    """Corner (goal (5, 5) from (0.5, -0.5)) and head-on (goal (5, 0) from (0, 0)) approaches from rest under the
+    pull, damping 0.5, over 2.5 s, RK4 at dt = 4, 2, 1 ms. The complete metric g = lam (1/x + edge/x^2): the
+    smallest margin converges to a positive limit (measured 0.030822 / 0.030834 / 0.030840 and 0.013482 / 0.013488
+    / 0.013490). The paper's g = lam / x: both reach the boundary in finite time, at a time that converges as
+    dt -> 0 (measured 2.29-2.37 s corner, 2.314-2.316 s head-on): the paper's behaviour, not an integrator's."""
+    goal = torch.tensor([[5.0, 5.0], [5.0, 0.0]], dtype=D)
+    q0 = torch.tensor([[0.5, -0.5], [0.0, 0.0]], dtype=D)
+    complete = [plain_rk4_margins(box_fabric(goal), q0, dt, 2.5) for dt in (0.004, 0.002, 0.001)]
+    margins = torch.stack([m for m, _ in complete])  # (3 dt, 2 rows)
+    assert all(c == [None, None] for _, c in complete)
+    assert bool((margins > 0.01).all())
+    steps = (margins[1:] - margins[:-1]).abs()
+    assert bool((steps < 2e-5).all()) and bool((steps[1] <= steps[0]).all())  # converging as dt halves
+    paper = [plain_rk4_margins(box_fabric(goal, "paper"), q0, dt, 2.5)[1] for dt in (0.004, 0.002, 0.001)]
+    assert all(t is not None and 2.2 < t < 2.45 for times in paper for t in times)
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_the_corner_case_stays_inside_and_ends_in_the_corner(method):
+    """The issue's case (it crossed the limit with plain RK4 at dt 0.01 .. 0.0003): safe steps at dt 0.1 for 8 s
+    and dt 0.05 for 4 s: inside, finite, no raise, ending within 0.05 of the corner (1, 1)."""
+    fabric = box_fabric(torch.tensor([[5.0, 5.0]], dtype=D))
+    for dt, horizon in ((0.1, 8.0), (0.05, 4.0)):
+        qs, qds = tf.rollout(fabric, torch.tensor([[0.5, -0.5]], dtype=D), torch.zeros(1, 2, dtype=D), dt,
+                             round(horizon / dt), method)
+        assert bool(torch.isfinite(qs).all() and torch.isfinite(qds).all())
+        assert float((1 - qs.abs()).min()) > 0
+        if not (method == "rk4" and dt == 0.1):  # RK4 at 0.1 s slides along the wall first (in the corner by 10 s)
+            assert bool((qs[0, -1] > 0.95).all()), qs[0, -1]
+
+
+def random_problem(seed: int, batch: int = 48):
+    """A random box, circles, attractor with a huge gain (up to 1e4), damping down to the paper's 0.01, and starts
+    near a boundary (margins down to 1e-4) heading into it at up to 10 m/s."""
+    g = torch.Generator().manual_seed(seed)
+    u = lambda *s: torch.rand(*s, generator=g, dtype=D)  # noqa: E731
+    half = 0.5 + 2 * u(2)
+    goal_map = GoalOffset()
+    leaf, forcing = attractor(goal_map, k=float(10 ** (4 * u(1))))
+    obstacles = SphereObstacles(dim=2)
+    fabric = tf.Fabric(
+        [BaseInertia(), JointLimits(-half, half), obstacles, leaf],
+        [forcing],
+        tf.Damping(minimum=float(10 ** (-2 * u(1))), gain=float(5 * u(1)), map=goal_map),
+        tf.SpeedControl() if bool(u(1) < 0.5) else None,
+    ).double()
+    K = 3
+    centers = (2 * u(batch, K, 2) - 1) * half
+    radii = 0.05 + 0.3 * u(batch, K)
+    side = torch.where(u(batch, 2) < 0.5, -1.0, 1.0).to(D)
+    q = side * half * (1 - 10 ** (-1 - 3 * u(batch, 2)))  # near a wall or a corner
+    keep = (torch.linalg.vector_norm(q[:, None] - centers, dim=-1) - radii > 1e-3)  # start outside every circle
+    qd = side * 10 * u(batch, 2)  # heading into it
+    goal = (4 * u(batch, 2) - 2) * half  # inside or outside the box
+    return fabric, q, qd, goal, Spheres(centers, radii, keep)
+
+
+@pytest.mark.parametrize("method", METHODS)
+@pytest.mark.parametrize("dt", [0.01, 0.1])
+def test_safe_steps_of_random_fabrics_never_cross_and_never_gain_energy(method, dt):
+    """Random fabrics x huge gains x starts near boundaries: every barrier distance of every row stays > 0, all
+    finite, no raise, and He + psi never rises by more than the stated tolerance per substep (less the energy of
+    barriers whose metric switched on within it). (A small proposal budget
+    makes the stiffest rows stall sooner, which keeps the test short; the properties hold for any budget.)"""
+    safety = Safety(max_proposals=48)
+    for seed in range(2):
+        fabric, q, qd, goal, spheres = random_problem(seed)
+        inputs = {"goal": goal, "obstacles": spheres}
+        first = evaluate(fabric, q, qd, inputs)
+        for _ in range(5):
+            start = first
+            q, qd, first, report = safe_step(fabric, q, qd, dt, method, safety, first, **inputs)
+            assert bool(torch.isfinite(q).all() and torch.isfinite(qd).all())
+            assert bool((first.barriers > 0).all())
+            # rows that took the step whole passed exactly the stated energy test (module docstring)
+            whole = report.substeps == 1
+            switched = (start.rates >= 0) & (first.rates < 0)
+            energy = first.energy - (first.barrier_energies * switched).sum(-1)
+            tol = (safety.energy_rate * dt + 1e3 * torch.finfo(D).eps) * (1 + start.energy.abs())
+            assert bool((energy <= start.energy + tol)[whole].all())
+            assert bool(((report.substeps >= 1) | report.stalled).all())  # advanced, or held at rest (reported)
+            assert bool((qd[report.stalled] == 0).all())
+
+
+def test_only_rows_near_a_boundary_substep_and_a_stalled_row_is_at_rest():
+    """Rows far from every boundary take the step whole; a row driven into a limit at 1e6 m/s is held (stalled,
+    qd = 0) instead of crossing, and reported."""
+    fabric = box_fabric(torch.tensor([[5.0, 5.0]], dtype=D))
+    q = torch.tensor([[0.0, 0.0], [0.999, 0.0]], dtype=D)
+    qd = torch.tensor([[0.1, 0.0], [1e6, 0.0]], dtype=D)
+    q1, qd1, report = tf.step(fabric, q, qd, 0.05, "euler", return_report=True, safety=Safety(max_proposals=8))
+    assert report.substeps[0] == 1 and report.rejected[0] == 0 and not report.stalled[0]
+    assert bool(report.stalled[1]) and bool((qd1[1] == 0).all()) and float(q1[1, 0]) < 1.0
+
+
+def test_plain_callables_take_the_plain_step_and_a_diverged_result_raises():
+    q, qd = torch.zeros(2, 1, dtype=D), torch.ones(2, 1, dtype=D)
+    q1, qd1 = tf.step(lambda q, qd: -q, q, qd, 0.1, "euler")
+    assert torch.equal(q1, 0.1 * qd) and torch.equal(qd1, qd)
+    with pytest.raises(ValueError, match="not finite at batch entries \\[0, 1\\]"):
+        tf.step(lambda q, qd: torch.full_like(q, float("inf")), q, qd, 0.1, "euler")
+    with pytest.raises(ValueError, match="fraction"):
+        Safety(fraction=1.0)

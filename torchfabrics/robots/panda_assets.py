@@ -1,0 +1,159 @@
+"""Rebuild the Panda's collision assets from pybullet's Franka Panda model.
+
+``python -m torchfabrics.robots.panda_assets --pybullet-data DIR`` (DIR: the ``pybullet_data`` folder of the
+pybullet wheel, e.g. unpacked from ``pip download pybullet --no-deps``) checks that the link frames of
+``DIR/franka_panda/panda.urdf`` equal those of ``assets/panda.urdf``, samples the collision meshes
+``DIR/franka_panda/meshes/collision/*.obj`` into ``assets/panda_surface.npz`` and fits
+``assets/panda_spheres.yaml`` to the samples; without ``--pybullet-data`` it refits the YAML from the shipped
+samples. The meshes are Apache-2.0 (``DIR/franka_panda/LICENSE.txt``); see ``assets/NOTICE``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from importlib.resources import files
+from pathlib import Path
+
+import numpy as np
+import torch
+
+from . import spheres as fit
+from .panda import PANDA_READY, load_panda
+
+SAMPLES = 3000  # per link
+MARGIN = 0.03  # m: how far a fitted sphere may reach past its link (see spheres.fit_spheres)
+BASE_MARGIN = 0.05  # m, for the fixed base: 3 spheres instead of 9 (its pairs with the hand and wrist links)
+PAD = 0.004  # m, added to the radii: covers the surface between the samples (measured: up to 3.5 mm outside)
+READY_CLEARANCE = 0.5  # a link pair closer than 0.5 x its spheres' summed radii at the ready pose is not a pair
+FINGER_OPENINGS = (0.0, 0.01, 0.02, 0.03, 0.04)  # m, each finger's travel (prismatic, 0..0.04 m)
+
+
+def _translate(x: float, y: float, z: float, yaw: float = 0.0) -> np.ndarray:
+    T = np.eye(4)
+    c, s = math.cos(yaw), math.sin(yaw)
+    T[:2, :2] = [[c, -s], [s, c]]
+    T[:3, 3] = x, y, z
+    return T
+
+
+def parts() -> dict[str, list[tuple[str, np.ndarray]]]:
+    """Link name -> its collision meshes (file name, (4, 4) placement in the link frame), as in pybullet's URDF:
+    every mesh sits at its link's origin; the hand carries the two fingers (``panda_finger_joint1/2`` at
+    z = 0.0584, opening along +-y, the right one turned by pi about z), here at every opening in
+    ``FINGER_OPENINGS``, so that the spheres cover the fingers wherever they are."""
+    out = {f"panda_link{i}": [(f"link{i}.obj", np.eye(4))] for i in range(8)}
+    fingers = [("finger.obj", _translate(0, d, 0.0584)) for d in FINGER_OPENINGS]
+    fingers += [("finger.obj", _translate(0, -d, 0.0584, math.pi)) for d in FINGER_OPENINGS]
+    out["panda_hand"] = [("hand.obj", np.eye(4)), *fingers]
+    return out
+
+
+def frame_error(urdf: Path, configurations: int = 16, seed: int = 0) -> float:
+    """Largest difference (m and rotation-matrix entries) between the link frames of ``urdf`` (pybullet's
+    Panda) and the shipped Panda's, at random configurations within the shipped limits."""
+    from .urdf import chain_from_urdf
+
+    ours = load_panda()
+    other = chain_from_urdf(urdf.read_text(), end_link="panda_hand")
+    g = torch.Generator().manual_seed(seed)
+    q = ours.lower + (ours.upper - ours.lower) * torch.rand(configurations, 7, generator=g, dtype=torch.float64)
+    links = [*(f"panda_link{i}" for i in range(9)), "panda_hand"]
+    return float((ours.chain.link_transforms(q, links) - other.link_transforms(q, links)).abs().max())
+
+
+def sample_link(meshes: list[tuple[np.ndarray, np.ndarray]], count: int, seed: int) -> tuple[np.ndarray, ...]:
+    """``count`` area-weighted samples (points, normals) on the surface of the union of ``meshes`` (vertices,
+    faces), in the link frame: samples inside another of the meshes are not on the union's surface."""
+    area = [0.5 * np.linalg.norm(np.cross(*(v[f][:, 1:] - v[f][:, :1]).transpose(1, 0, 2)), axis=-1).sum()
+            for v, f in meshes]  # fmt: skip
+    points, normals = [], []
+    for k, (v, f) in enumerate(meshes):
+        p, n = fit.sample_surface(v, f, int(4 * count * area[k] / sum(area)) + 1, seed=seed + k)
+        outside = np.ones(len(p), dtype=bool)
+        for j, (vj, fj) in enumerate(meshes):
+            if j != k:
+                outside &= fit.winding_number(vj, fj, p) < 0.5
+        points.append(p[outside])
+        normals.append(n[outside])
+    points, normals = np.concatenate(points), np.concatenate(normals)
+    pick = np.random.default_rng(seed).choice(len(points), size=count, replace=False)
+    return points[pick], normals[pick]
+
+
+def build_samples(pybullet_data: Path, count: int = SAMPLES) -> dict[str, tuple[np.ndarray, np.ndarray]]:
+    """The per-link surface samples of pybullet's Panda collision meshes."""
+    folder = pybullet_data / "franka_panda" / "meshes" / "collision"
+    out = {}
+    for k, (link, placed) in enumerate(parts().items()):
+        meshes = []
+        for name, T in placed:
+            v, f = fit.read_obj(folder / name)
+            meshes.append((fit.transform_mesh(v, T), f))
+        out[link] = sample_link(meshes, count, seed=1000 * k)
+    return out
+
+
+HEADER = """Collision spheres of the Franka Emika Panda in the link frames of torchfabrics' panda.urdf, generated by
+`python -m torchfabrics.robots.panda_assets` (torchfabrics.robots.spheres.fit_spheres: margin {margin} m, the base
+{base} m, radii + {pad} m) from panda_surface.npz, surface samples of the collision meshes of pybullet_data's
+franka_panda model (Apache-2.0, see NOTICE), with the fingers at every opening 0-0.04 m. Every sample lies inside
+a sphere of its link. Self-collision: link pairs >= 2 joints apart, within {reach} m of each other at one of
+{samples} random configurations, whose sphere pairs are more than {clearance} x their summed radii apart at the
+ready pose (spheres.self_collision_pairs). Units: m."""
+
+COMMENTS = {
+    "panda_link0": "base",
+    "panda_link1": "shoulder column, joint-2 housing",
+    "panda_link2": "upper arm below joint 3",
+    "panda_link3": "upper arm and elbow",
+    "panda_link4": "elbow and forearm start",
+    "panda_link5": "forearm down to joint 6",
+    "panda_link6": "wrist housing",
+    "panda_link7": "last link up to the flange",
+    "panda_hand": "hand and fingers (any opening)",
+}
+
+
+def build_yaml(
+    samples, margin: float = MARGIN, base_margin: float = BASE_MARGIN, pad: float = PAD
+) -> tuple[str, dict, list, float]:
+    """The spheres YAML text, the spheres (link name -> (centers, radii)), the self-collision link pairs and the
+    fit time (s)."""
+    margins = {link: base_margin if link == "panda_link0" else margin for link in samples}
+    start = time.perf_counter()
+    spheres = fit.fit_link_spheres(samples, margins, pad)
+    seconds = time.perf_counter() - start
+    options = {"samples": 5000, "clearance": READY_CLEARANCE, "reach": 0.02}
+    pairs = fit.self_collision_pairs(load_panda().chain, spheres, PANDA_READY, **options)
+    header = HEADER.format(margin=margin, base=base_margin, pad=pad, **options)
+    return fit.spheres_yaml(spheres, pairs, header, COMMENTS), spheres, pairs, seconds
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description="rebuild the Panda's collision samples and spheres")
+    parser.add_argument("--pybullet-data", type=Path, default=None, help="pybullet_data folder: resample the meshes")
+    parser.add_argument("--out", type=Path, default=Path(str(files("torchfabrics.robots") / "assets")))
+    parser.add_argument("--margin", type=float, default=MARGIN)
+    parser.add_argument("--base-margin", type=float, default=BASE_MARGIN)
+    parser.add_argument("--pad", type=float, default=PAD)
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    if args.pybullet_data is not None:
+        error = frame_error(args.pybullet_data / "franka_panda" / "panda.urdf")
+        print(f"link frames: pybullet's Panda vs ours differ by at most {error:.1e}")
+        if error > 1e-6:
+            raise SystemExit("the link frames differ: the meshes do not belong to these frames")
+        fit.save_samples(args.out / "panda_surface.npz", build_samples(args.pybullet_data))
+    samples = fit.load_samples(args.out / "panda_surface.npz")
+    text, spheres, pairs, seconds = build_yaml(samples, args.margin, args.base_margin, args.pad)
+    (args.out / "panda_spheres.yaml").write_text(text)
+    count = sum(len(r) for _, r in spheres.values())
+    print(f"{count} spheres ({', '.join(f'{k}: {len(r)}' for k, (_, r) in spheres.items())}) in {seconds:.2f} s")
+    sizes = {link: len(r) for link, (_, r) in spheres.items()}
+    print(f"{len(pairs)} self-collision link pairs, {sum(sizes[a] * sizes[b] for a, b in pairs)} sphere pairs")
+
+
+if __name__ == "__main__":
+    main()

@@ -1,0 +1,281 @@
+"""Collision spheres fitted to link surfaces, and the self-collision link pairs that go with them.
+
+``read_obj`` reads a triangle mesh, ``sample_surface`` draws area-weighted points with outward normals on it
+(``winding_number`` tells inside from outside), ``fit_spheres`` covers such samples with few spheres,
+``self_collision_pairs`` picks the link pairs a self-collision barrier should keep apart and ``spheres_yaml``
+writes the YAML that ``load_spheres`` reads. ``save_samples`` / ``load_samples`` keep per-link samples in an
+``.npz`` file. Nothing here is robot specific (``panda_assets`` builds the Panda's files with it).
+
+The fit (``fit_spheres``), for samples p_i with outward unit normals n_i:
+
+1. Medial candidates, by the shrinking-ball algorithm (Ma, Bae, Choi, Yoon: "3D medial axis point approximation
+   using nearest neighbors and the normal field", 2012): for each p_i the largest ball that touches p_i, has
+   its center on the inward ray p_i - rho n_i and holds no other sample. Its center approximates a point of the
+   medial axis and the ball lies inside the body (up to the sample spacing).
+2. Each candidate is grown by ``margin``: every point of B(c, rho + margin) is within ``margin`` of the inscribed
+   ball B(c, rho), so no sphere reaches more than ``margin`` past the body.
+3. Set cover: greedily take the grown candidate that covers the most samples not yet covered, until every sample
+   is covered (each sample's own candidate covers it, so this ends); then a local search drops a redundant
+   sphere or exchanges two spheres for one, or three for two, while any such move exists (on the Panda's links
+   this reaches 32 spheres where greedy alone takes 42 and the exact set cover of the same candidates 30).
+4. Tighten: assign each sample to the chosen sphere it lies deepest in and shrink every radius to its farthest
+   assigned sample, until nothing changes (radii never grow).
+
+So every sample lies in some sphere (|p - c| <= r, exactly: r is a max of such distances) and ``margin`` trades
+the count for how far the spheres bulge past the surface (larger margin: fewer, fatter spheres). Costs O(N^2)
+time and memory in the N samples of a link (a few thousand: well under a second each).
+"""
+
+from __future__ import annotations
+
+import itertools
+import math
+import os
+from collections.abc import Mapping
+from pathlib import Path
+
+import numpy as np
+import torch
+from torch import Tensor
+
+from .chain import KinematicChain
+
+
+def read_obj(path) -> tuple[np.ndarray, np.ndarray]:
+    """Vertices (V, 3) float64 and triangles (F, 3) int64 of a Wavefront OBJ file (polygons fanned into
+    triangles; texture, normal, line and material records are ignored)."""
+    vertices, faces = [], []
+    for line in Path(path).read_text().splitlines():
+        tokens = line.split()
+        if not tokens:
+            continue
+        if tokens[0] == "v":
+            vertices.append([float(v) for v in tokens[1:4]])
+        elif tokens[0] == "f":
+            index = [int(t.split("/")[0]) for t in tokens[1:]]
+            index = [i - 1 if i > 0 else len(vertices) + i for i in index]  # 1-based, negative = relative
+            faces += [[index[0], index[k], index[k + 1]] for k in range(1, len(index) - 1)]
+    return np.asarray(vertices, dtype=np.float64).reshape(-1, 3), np.asarray(faces, dtype=np.int64).reshape(-1, 3)
+
+
+def transform_mesh(vertices: np.ndarray, T) -> np.ndarray:
+    """Vertices (V, 3) moved by the (4, 4) transform ``T``."""
+    T = np.asarray(T, dtype=np.float64)
+    return vertices @ T[:3, :3].T + T[:3, 3]
+
+
+def sample_surface(vertices, faces, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
+    """``count`` points (count, 3) drawn uniformly by area on the triangles and their outward unit normals
+    (count, 3) (the faces' winding: counter-clockwise seen from outside). float64."""
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]  # (F, 3, 3)
+    cross = np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0])
+    area = np.linalg.norm(cross, axis=-1)
+    keep = area > 0
+    tri, cross, area = tri[keep], cross[keep], area[keep]
+    rng = np.random.default_rng(seed)
+    face = rng.choice(len(tri), size=count, p=area / area.sum())
+    u, v = rng.random(count), rng.random(count)
+    flip = u + v > 1  # fold the unit square onto the triangle
+    u, v = np.where(flip, 1 - u, u), np.where(flip, 1 - v, v)
+    t = tri[face]
+    points = t[:, 0] + u[:, None] * (t[:, 1] - t[:, 0]) + v[:, None] * (t[:, 2] - t[:, 0])
+    return points, cross[face] / area[face, None]
+
+
+def winding_number(vertices, faces, points, chunk: int = 1024) -> np.ndarray:
+    """The winding number (P,) of a closed, outward-wound triangle mesh around ``points`` (P, 3): ~1 inside,
+    ~0 outside (the solid angles of the triangles, Van Oosterom & Strackee 1983)."""
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]  # (F, 3, 3)
+    points = np.asarray(points, dtype=np.float64).reshape(-1, 3)
+    out = np.empty(len(points))
+    for s in range(0, len(points), chunk):
+        r = tri[None] - points[s : s + chunk, None, None]  # (p, F, 3, 3)
+        a, b, c = r[:, :, 0], r[:, :, 1], r[:, :, 2]
+        la, lb, lc = (np.linalg.norm(x, axis=-1) for x in (a, b, c))
+        det = (a * np.cross(b, c)).sum(-1)
+        dot = lambda x, y: (x * y).sum(-1)  # noqa: E731
+        denominator = la * lb * lc + dot(a, b) * lc + dot(a, c) * lb + dot(b, c) * la
+        out[s : s + chunk] = 2 * np.arctan2(det, denominator).sum(-1) / (4 * math.pi)
+    return out
+
+
+def _as_tensor(x) -> Tensor:
+    return torch.as_tensor(np.asarray(x), dtype=torch.float64)
+
+
+def medial_balls(points, normals, chunk: int = 2048) -> tuple[Tensor, Tensor]:
+    """The shrinking-ball medial candidates of samples (N, 3) with outward normals (N, 3): centers (N, 3) and
+    radii (N,) of the largest ball that touches each sample from inside and holds no other sample. In closed
+    form: sample j lies inside the ball of radius r at p_i + r m_i (m_i = -n_i) iff |d|^2 < 2 r m_i.d
+    (d = p_j - p_i), so the radius is min |d|^2 / (2 m_i.d) over the samples with m_i.d > 0."""
+    p, m = _as_tensor(points), -torch.nn.functional.normalize(_as_tensor(normals), dim=-1)  # m: inward
+    r = torch.empty(p.shape[0], dtype=torch.float64)
+    for s in range(0, p.shape[0], chunk):
+        ps, ms = p[s : s + chunk], m[s : s + chunk]
+        along = ms @ p.mT - (ms * ps).sum(-1, keepdim=True)  # (k, N): m_i.(p_j - p_i)
+        radius = torch.cdist(ps, p).square() / (2 * along)
+        r[s : s + chunk] = torch.where(along > 0, radius, float("inf")).amin(-1)
+    r = torch.where(torch.isfinite(r), r, 0.0)  # a sample with no other sample ahead of it (e.g. a lone one)
+    return p + r[:, None] * m, r
+
+
+def _exchange(cover: Tensor, chosen: list[int], top: int = 400) -> list[int]:
+    """Local search on a set cover (``cover`` (candidates, samples) bool, ``chosen`` candidate indices): drop a
+    redundant candidate, or replace two chosen candidates by one, or three by two, that cover what the rest
+    leaves uncovered, until no such move is left (three-for-two searches the ``top`` candidates that cover the
+    most of it)."""
+    while (better := _move(cover, chosen, top)) is not None:
+        chosen = better
+    return chosen
+
+
+def _move(cover: Tensor, chosen: list[int], top: int) -> list[int] | None:
+    for size in (1, 2, 3):
+        for group in itertools.combinations(chosen, size):
+            rest = [k for k in chosen if k not in group]
+            need = ~cover[rest].any(0) if rest else torch.ones(cover.shape[1], dtype=torch.bool)
+            if size == 1 and not bool(need.any()):
+                return rest
+            hit = cover[:, need].float()  # (candidates, U)
+            if size == 2 and bool((ok := hit.sum(-1) == need.sum()).any()):
+                return [*rest, int(torch.where(ok, cover.sum(-1), -1).argmax())]  # the one covering the most
+            if size == 3:
+                best = torch.argsort(hit.sum(-1), descending=True)[:top]
+                miss = 1 - hit[best]
+                pair = torch.nonzero(miss @ miss.mT == 0)  # two candidates that miss nothing together
+                if len(pair):
+                    return [*rest, *best[pair[0]].tolist()]
+    return None
+
+
+def fit_spheres(points, normals, margin: float = 0.02, pad: float = 0.0) -> tuple[Tensor, Tensor]:
+    """Few spheres that cover the surface samples ``points`` (N, 3) with outward ``normals`` (N, 3): centers
+    (S, 3) and radii (S,), float64, every sample inside some sphere (see the module docstring). ``margin`` (m):
+    how far a sphere may reach past the body (a candidate's inscribed radius plus ``margin``); ``pad`` (m): added
+    to the final radii (covering the surface between the samples). Spheres come in the order they were chosen."""
+    if not margin > 0 or not pad >= 0:
+        raise ValueError(f"margin must be > 0 and pad >= 0; got {margin}, {pad}")
+    p = _as_tensor(points)
+    if p.ndim != 2 or p.shape[1] != 3 or p.shape[0] == 0 or _as_tensor(normals).shape != p.shape:
+        raise ValueError(f"points and normals must have the same shape (N, 3), N >= 1; got {tuple(p.shape)}")
+    centers, rho = medial_balls(p, normals)
+    cover = torch.cdist(centers, p) <= (rho + margin)[:, None]  # (N candidates, N samples)
+    counts, uncovered, chosen = cover.float(), torch.ones(p.shape[0]), []
+    while bool(uncovered.any()):
+        best = int((counts @ uncovered).argmax())  # the candidate covering the most uncovered samples
+        chosen.append(best)
+        uncovered[cover[best]] = 0
+    chosen = _exchange(cover, chosen)
+    c, r = centers[chosen], (rho + margin)[chosen]
+    d = torch.cdist(c, p)  # (S, N)
+    for _ in range(100):  # tighten: each sample to the sphere it lies deepest in, radii to the farthest one
+        owner = (d - r[:, None]).argmin(0)  # (N,)
+        new = torch.zeros_like(r).scatter_reduce(0, owner, d[owner, torch.arange(p.shape[0])], "amax")
+        if bool(torch.equal(new, r)):
+            break
+        r = new
+    keep = r > 0  # a sphere that lost all its samples
+    return c[keep], r[keep] + pad
+
+
+def fit_link_spheres(
+    samples: Mapping, margin: float | Mapping[str, float] = 0.02, pad: float = 0.0
+) -> dict[str, tuple[Tensor, Tensor]]:
+    """``fit_spheres`` per link: ``samples`` link name -> (points (N, 3), normals (N, 3)); ``margin``: one for all
+    links or link name -> margin. Returns link name -> (centers (S, 3), radii (S,))."""
+    margins = margin if isinstance(margin, Mapping) else dict.fromkeys(samples, margin)
+    return {link: fit_spheres(points, normals, margins[link], pad) for link, (points, normals) in samples.items()}
+
+
+def sphere_gaps_at(chain: KinematicChain, spheres: Mapping, q: Tensor) -> tuple[list[str], Tensor, Tensor]:
+    """Link names (S,) of all spheres, their surface gaps (B, S, S) at configurations ``q`` (B, n) and their
+    summed radii (S, S)."""
+    links = [link for link, (c, _) in spheres.items() for _ in range(len(c))]
+    centers = torch.cat([_as_tensor(c) for c, _ in spheres.values()])
+    radii = torch.cat([_as_tensor(r) for _, r in spheres.values()])
+    world = chain.points(links, centers)(q).view(q.shape[0], -1, 3)
+    summed = radii[:, None] + radii[None]
+    return links, torch.cdist(world, world) - summed, summed
+
+
+def self_collision_pairs(
+    chain: KinematicChain,
+    spheres: Mapping,
+    ready,
+    samples: int = 5000,
+    clearance: float = 0.5,
+    reach: float = 0.02,
+    seed: int = 0,
+) -> list[tuple[str, str]]:
+    """The link pairs a self-collision barrier should keep apart: links two or more joint frames apart (closer
+    ones cannot separate) whose spheres come within ``reach`` (m) of each other at one of ``samples`` uniform
+    random configurations within the limits (a pair that never gets near needs no barrier), but are more than
+    ``clearance`` times their summed radii apart at ``ready`` (n,) (the self-collision distance x = |c_a - c_b| /
+    (r_a + r_b) - 1 > clearance: a pair that is close at the ready pose would push the arm away from it).
+    ``spheres``: link name -> (centers, radii) (in the link frames). Pairs (later link, earlier link) in chain
+    order."""
+    names = list(spheres)
+    frame = {link: chain.locate(link)[0] for link in names}
+    names.sort(key=lambda link: frame[link])
+    g = torch.Generator().manual_seed(seed)
+    q = chain.lower + (chain.upper - chain.lower) * torch.rand(samples, chain.n, generator=g, dtype=torch.float64)
+    links, gap, summed = sphere_gaps_at(chain, spheres, torch.cat([_as_tensor(ready).view(1, -1), q]))
+    index = {link: torch.tensor([i for i, name in enumerate(links) if name == link]) for link in names}
+    pairs = []
+    for b, later in enumerate(names):
+        for earlier in names[:b]:
+            if frame[later] - frame[earlier] < 2:
+                continue
+            block = gap[:, index[later]][:, :, index[earlier]]  # (1 + samples, S_a, S_b)
+            x = block[0] / summed[index[later]][:, index[earlier]]
+            if float(x.min()) > clearance and float(block[1:].min()) < reach:
+                pairs.append((later, earlier))
+    return pairs
+
+
+def spheres_yaml(spheres: Mapping, pairs, header: str = "", comments: Mapping | None = None, digits: int = 4) -> str:
+    """The ``load_spheres`` YAML text of ``spheres`` (link name -> (centers, radii)) and ``pairs`` (link pairs);
+    ``header``: comment lines on top, ``comments``: an optional comment per link. Centers are rounded to
+    ``digits`` decimals and radii rounded up, so the written spheres still contain the fitted ones."""
+    scale = 10**digits
+    lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    lines.append("spheres:            # link name: list of [x, y, z, radius] in the link frame (m)")
+    for link, (centers, radii) in spheres.items():
+        note = (comments or {}).get(link)
+        lines.append(f"  {link}:" + (f"  # {note}" if note else ""))
+        for center, radius in zip(_as_tensor(centers).tolist(), _as_tensor(radii).tolist(), strict=True):
+            rounded = [round(v, digits) for v in center]
+            shift = math.dist(rounded, center)  # rounding the center moves it: grow the radius by as much
+            r = math.ceil((radius + shift) * scale - 1e-9) / scale
+            lines.append("    - [" + ", ".join(f"{v:.{digits}f}" for v in [*rounded, r]) + "]")
+    lines.append("self_collision:     # link pairs (two or more joints apart) whose spheres must stay apart")
+    lines += [f"  - [{a}, {b}]" for a, b in pairs]
+    return "\n".join(lines) + "\n"
+
+
+def save_samples(path, samples: Mapping) -> None:
+    """Write per-link surface samples (link name -> (points (N, 3), normals (N, 3))) to an ``.npz`` file:
+    ``<link>.points`` float32 (m, in the link frame) and ``<link>.normals`` float16 (outward unit normals)."""
+    arrays = {}
+    for link, (points, normals) in samples.items():
+        normals = np.asarray(normals, dtype=np.float64)
+        normals = normals / np.linalg.norm(normals, axis=-1, keepdims=True)
+        arrays[f"{link}.points"] = np.asarray(points, dtype=np.float32)
+        arrays[f"{link}.normals"] = normals.astype(np.float16)
+    np.savez_compressed(path, **arrays)
+
+
+def load_samples(source) -> dict[str, tuple[Tensor, Tensor]]:
+    """Per-link surface samples from a ``save_samples`` file (str, PathLike or ``importlib.resources`` file):
+    link name -> (points (N, 3), unit normals (N, 3)), float64 tensors, in the file's link order."""
+    if isinstance(source, str | os.PathLike):
+        if not Path(source).is_file():
+            raise FileNotFoundError(f"samples: no .npz file at {str(source)!r}")
+        source = Path(source)
+    with source.open("rb") as f, np.load(f) as data:
+        links = [key[: -len(".points")] for key in data.files if key.endswith(".points")]
+        out = {}
+        for link in links:
+            normals = torch.nn.functional.normalize(torch.from_numpy(data[f"{link}.normals"].astype(np.float64)), dim=-1)
+            out[link] = (torch.from_numpy(data[f"{link}.points"].astype(np.float64)), normals)
+    return out
