@@ -14,7 +14,6 @@ from __future__ import annotations
 
 import torch
 
-import torchfabrics as tf
 from torchfabrics.components import Spheres
 from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv
 from torchfabrics.envs.adversary import hill_climb
@@ -41,7 +40,8 @@ def plain_step(task, state, action):
 
 def main() -> None:
     torch.set_num_threads(1)
-    print("| env | option | env steps | violations | integration steps per substep (mean / max per env step) | stalled |")
+    print("| env | option | env steps | violations | integration steps per substep (mean / max per env step) "
+          "| stalled |")
     print("|---|---|---:|---:|---:|---:|")
     for name, env_class in ENVS.items():
         for option in OPTIONS if name != "PandaReach-v0" else OPTIONS[:2]:
@@ -60,8 +60,8 @@ def main() -> None:
         task, state = env.task, env._state
         action = torch.zeros(256, task.action_dim, dtype=task.dtype)
         with torch.no_grad():  # CPU time of this thread: robust to the other core's load
-            plain = medians(lambda: plain_step(task, state, action), 2.0)[1]
-            safe = medians(lambda: task.step(state, action), 2.0)[1]
+            plain = medians(lambda t=task, s=state, a=action: plain_step(t, s, a), 2.0)[1]
+            safe = medians(lambda t=task, s=state, a=action: t.step(s, a), 2.0)[1]
         print(f"| {name} | {1e3 * plain:.2f} | {1e3 * safe:.2f} | {safe / plain:.2f} |", flush=True)
     print("\n| env | scenes x candidates | env steps | violations / raises | min clearance: greedy -> adversary |")
     print("|---|---:|---:|---:|---:|")

@@ -8,7 +8,8 @@ One env step, for a batch of B states and actions a (B, A) in [-1, 1]:
 
     "potential"     target = clamp(goal + target_scale * a, workspace);  qdd = fabric(q, qd, goal=target, obstacles)
     "acceleration"  qdd = accel_scale * a  (no fabric: the baseline)
-    then ``substeps`` safe integrator steps of ``dt`` (``torchfabrics.integrate``); clearance and limit margins are measured after every substep.
+    then ``substeps`` safe integrator steps of ``dt`` (``torchfabrics.integrate``); clearance and limit margins
+    are measured after every substep.
 """
 
 from __future__ import annotations
@@ -21,7 +22,6 @@ from torch import Tensor
 
 import torchfabrics as tf
 from torchfabrics.components import BarrierLeaf, BarrierPotential, Spheres
-
 from torchfabrics.integrate import INTEGRATORS, Safety, evaluate, propose, safe_step
 
 from .rng import uniform

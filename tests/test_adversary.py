@@ -2,7 +2,6 @@
 and random valid env configs x starts near the boundaries x the mixed adversary (0 violations, 0 raises)."""
 
 import math
-import time
 
 import pytest
 import torch
@@ -72,7 +71,6 @@ def test_random_valid_configs_and_near_boundary_starts_never_violate(task_class)
     gen = torch.Generator().manual_seed(7)
     for trial in range(3):
         config = random_config(task_class, gen)
-        t0 = time.time()
         task = task_class(**config)
         keys = torch.arange(32) + 1000 * trial
         q, _ = near_boundary_starts(task, keys, gen)

@@ -256,7 +256,8 @@ class Fabric(nn.Module):
         qdd = accel + (alpha_ex - beta).unsqueeze(-1) * qd
         if not return_info:
             return qdd
-        return qdd, FabricInfo(M, h, force, accel, He, psi, alpha_le, alpha_ex, beta, eta, *self._barriers(q, qd, inputs, cache))
+        barriers = self._barriers(q, qd, inputs, cache)
+        return qdd, FabricInfo(M, h, force, accel, He, psi, alpha_le, alpha_ex, beta, eta, *barriers)
 
     def _barriers(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, Tensor, Tensor]:
         """The barrier leaves' distances, rates and energies (B, m) each (the maps' evaluations are memoised)."""

@@ -185,7 +185,8 @@ def safe_step(
     h = left.clone()
     substeps = torch.zeros(B, dtype=torch.int64, device=q.device)
     rejected, proposals = torch.zeros_like(substeps), torch.zeros_like(substeps)
-    stalled, streak = torch.zeros(B, dtype=torch.bool, device=q.device), torch.ones(B, dtype=torch.bool, device=q.device)
+    stalled = torch.zeros(B, dtype=torch.bool, device=q.device)
+    streak = torch.ones_like(stalled)  # the last proposal was accepted
     smallest = float(dt) / 2**safety.max_halvings
     state = (q, qd, *start.fields())
     while True:
@@ -200,7 +201,7 @@ def safe_step(
         q1, qd1, new, ok = propose(fabric, rows[0], rows[1], hh, method, Evaluation(*rows[2:]), sub, safety)
         proposals = proposals.index_add(0, idx, torch.ones_like(idx))
         proposed = (q1, qd1, *new.fields())
-        state = tuple(s.index_copy(0, idx, _pick(ok, a, r)) for s, a, r in zip(state, proposed, rows))
+        state = tuple(s.index_copy(0, idx, _pick(ok, a, r)) for s, a, r in zip(state, proposed, rows, strict=True))
         rest = torch.where(ok, left[idx] - hh, left[idx])
         left = left.index_copy(0, idx, torch.where(rest < 0.5 * smallest, torch.zeros_like(rest), rest))
         substeps = substeps.index_add(0, idx, ok.long())
@@ -217,7 +218,7 @@ def safe_step(
     if bool(stalled.any()):  # the held rows' evaluation at rest (they are interior)
         idx = torch.nonzero(stalled).flatten()
         rest = evaluate(fabric, q[idx], qd[idx], {k: take_rows(v, idx, B) for k, v in inputs.items()})
-        end = Evaluation(*(a.index_copy(0, idx, b) for a, b in zip(end.fields(), rest.fields())))
+        end = Evaluation(*(a.index_copy(0, idx, b) for a, b in zip(end.fields(), rest.fields(), strict=True)))
     return q, qd, end, StepReport(substeps, rejected, stalled)
 
 
