@@ -2,7 +2,7 @@
 
 The fabric of ``examples/panda_reach.py``: base inertia, 14 joint-limit margins, posture, TCP attractor, 5 sphere
 obstacles vs the link spheres (one barrier group), damping, speed control; with 10 of the Panda's spheres (the
-issue's ~10, 50 distance leaves), with all 18 (90 leaves) and with all 18 plus the self-collision group (62 pairs).
+issue's ~10), with all of them and with all plus the self-collision group (the counts are in the row names).
 "Kinematics" is what the fabric's maps need per call: positions, Jacobians and Jdot qd of the sphere centers and
 of the TCP (one shared chain motion). Prints a Markdown table of medians.
 
@@ -48,7 +48,7 @@ def states(robot, B: int, dtype=torch.float32, seed: int = 0):
 
 
 def coarse(robot: Robot) -> Robot:
-    """The Panda with 10 of its 18 spheres (the first of each link and the fingertip one): the issue's ~10."""
+    """The Panda with one sphere per link (the first of each link and the last one): the issue's ~10."""
     s = robot.spheres
     keep = sorted({s.links.index(name) for name in s.links} | {len(s.links) - 1})
     spheres = CollisionSpheres(tuple(s.links[i] for i in keep), s.centers[keep], s.radii[keep], s.pairs[:0])
@@ -58,10 +58,12 @@ def coarse(robot: Robot) -> Robot:
 def run(seconds: float = 1.0) -> list[dict]:
     """Median seconds per call for each fabric variant and B, and of the kinematics its maps need."""
     full = load_panda()
+    few, k = coarse(full), len(OBSTACLES)
+    n, m, pairs = len(few.spheres.radii), len(full.spheres.radii), len(full.spheres.pairs)
     variants = {  # name: (robot, fabric); .float() casts the fabric's float64 buffers once (not every call)
-        "10 spheres (50 obstacle leaves)": (coarse(full), panda_fabric(coarse(full), self_collision=False).float()),
-        "18 spheres (90 obstacle leaves)": (full, panda_fabric(full, self_collision=False).float()),
-        "18 spheres + self-collision (62 pairs)": (full, panda_fabric(full, self_collision=True).float()),
+        f"{n} spheres ({n * k} obstacle leaves)": (few, panda_fabric(few, self_collision=False).float()),
+        f"{m} spheres ({m * k} obstacle leaves)": (full, panda_fabric(full, self_collision=False).float()),
+        f"{m} spheres + self-collision ({pairs} pairs)": (full, panda_fabric(full, self_collision=True).float()),
     }
     rows = []
     with torch.no_grad():

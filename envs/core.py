@@ -27,6 +27,7 @@ from torchfabrics.integrate import INTEGRATORS, Safety, evaluate, propose, safe_
 from .rng import uniform
 
 ACTION_MODES = ("potential", "acceleration")
+MAX_DT = 0.1  # s: the largest config dt, tested with every integrator (the safe step itself takes any dt)
 
 
 @dataclass(frozen=True)
@@ -96,6 +97,8 @@ class TaskConfig:
             non_negative=("success_bonus", "collision_penalty"),
             counts=("substeps", "hold_steps", "max_episode_steps"),
         )
+        if self.dt > MAX_DT:
+            raise ValueError(f"dt must be <= {MAX_DT} s (the largest step the guarantee tests cover); got {self.dt}")
         if not isinstance(self.method, str) or self.method not in tf.INTEGRATORS:
             raise ValueError(f"method must be one of {sorted(tf.INTEGRATORS)}; got {self.method!r}")
         if not 0.0 <= tf._checks.check_real(self.trap_fraction, "trap_fraction") <= 1.0:
@@ -165,7 +168,7 @@ def fit_circles(
     """Shrink circles ``first``.. K-1 in turn so each keeps ``config.free_margin`` to the ``free`` points
     (B, F, d), ``config.gap`` to the active circles before it and stays within ``bound`` (B, K) (the room
     walls or floor leave); drop those below ``config.extra_radius[0]``. Returns new radii (B, K), mask (B, K).
-    No narrow passages or sharp wedges between random circles: the tested safe dt covers them."""
+    No narrow passages or sharp wedges between random circles (traps are the scenes' purpose, not dead ends)."""
     radii, mask = radii.clone(), mask.clone()
     for k in range(first, centers.shape[1]):
         ck = centers[:, k : k + 1]  # (B, 1, d)

@@ -29,14 +29,14 @@ from .render import DPI, SIZE_PX
 ROWS, COLUMNS = 3, 2  # the trap wall's spheres in a vertical plane through the base axis
 WALL = ROWS * COLUMNS  # obstacle slots 0..5
 EXTRA = 2  # random spheres (slots 6..7)
-TURN_STEP, TURN_STEPS = 0.05, 6  # rad: trap starts turn from the wall in up to 6 steps of 0.05 (see turn_from)
+TURN_STEP, TURN_STEPS = 0.05, 10  # rad: trap starts turn from the wall in up to 10 steps of 0.05 (see turn_from)
 
 
 @dataclass(frozen=True)
 class PandaReachConfig(TaskConfig):
     """PandaReach-v0 constants (m, s, rad)."""
 
-    dt: float = 0.05  # the guarantee harness first fails at dt = 0.15 (1 substep): a 3x margin
+    dt: float = 0.05  # integrator step: any dt <= MAX_DT keeps the guarantee (safe steps); smaller is more accurate
     substeps: int = 1
     target_scale: float = 0.5  # target = goal + 0.5 a (m)
     accel_scale: float = 5.0  # acceleration mode: qdd = 5 a (rad/s^2)
@@ -58,7 +58,7 @@ class PandaReachConfig(TaskConfig):
     wall_radius: float = 0.12
     wall_spacing: float = 0.2  # between neighbouring wall sphere centers (2 cm holes between four spheres)
     wall_distance: tuple[float, float] = (0.38, 0.44)  # wall center's distance from the base axis
-    wall_height: tuple[float, float] = (0.3, 0.34)  # wall center's height
+    wall_height: tuple[float, float] = (0.54, 0.58)  # wall center's height (at 0.3 greedy gets past 40 % of traps)
     wall_yaw: float = 0.3  # the wall's plane through the base axis has a yaw in [-0.3, 0.3]
     trap_yaw: tuple[float, float] = (0.75, 0.95)  # trap start (joint 1) and goal: this far on either side
     wall_clearance: float = 0.02  # a trap start turns further from the wall (TURN_STEP) until this clear of it
@@ -75,7 +75,8 @@ class PandaReachConfig(TaskConfig):
         self.check_fields(
             positive=("base_inertia", "posture_weight", "attractor_gain", "barrier_lam", "damping_minimum", "speed")
             + ("damping_rate", "wall_radius", "wall_spacing"),
-            non_negative=("rest_barrier", "start_noise", "free_margin", "gap", "damping_radius", "wall_yaw"),
+            non_negative=("rest_barrier", "start_noise", "free_margin", "gap", "damping_radius", "wall_yaw")
+            + ("wall_clearance",),
             ranges=("wall_distance", "wall_height", "trap_yaw", "goal_distance", "goal_height"),
             positive_ranges=("extra_radius",),
         )
@@ -155,7 +156,9 @@ class PandaReachTask(FabricTask):
 
     def turn_from(self, q: Tensor, wall: Tensor, turn: Tensor, side: Tensor) -> Tensor:
         """Starts ``q`` (B, 7) whose link spheres come within ``wall_clearance`` of the ``wall`` spheres (B, WALL, 3)
-        turned further away by joint 1 (by ``side`` (B,) x TURN_STEP, up to TURN_STEPS times), where ``turn`` (B,)."""
+        turned further away by joint 1 (by ``side`` (B,) x TURN_STEP, up to TURN_STEPS times), where ``turn`` (B,):
+        the spheres cover the real links (up to 3.4 cm past them), and the forearm of a start 0.75 rad from the wall
+        can reach into it."""
         c, steps = self.config, torch.arange(TURN_STEPS + 1, dtype=q.dtype, device=q.device)
         angle = side[:, None] * TURN_STEP * steps  # (B, T): joint 1 turns the whole arm about the base z axis
         cos, sin = angle.cos()[..., None], angle.sin()[..., None]  # (B, T, 1)
@@ -271,12 +274,13 @@ class PandaReachEnv(FabricEnv):
 
     A 7-dof Franka Emika Panda (``torchfabrics.robots.load_panda``) driven by a fixed fabric: base inertia,
     barriers on the 14 joint-limit margins, a posture term toward the "ready" pose (eq. 161-163), an attractor
-    on the TCP (eq. 123-125), barriers between the 18 link spheres and up to 8 obstacle spheres, a
-    self-collision barrier on 62 sphere pairs, damping, speed control and a fixed repulsive potential on the
+    on the TCP (eq. 123-125), barriers between the 32 link spheres (they contain the real links' collision
+    meshes, see ``torchfabrics.robots.panda_assets``) and up to 8 obstacle spheres, a self-collision barrier on
+    180 sphere pairs, damping, speed control and a fixed repulsive potential on the
     limits, obstacles and sphere pairs. The agent only moves the attractor's target. In trap episodes
     (``trap_fraction`` = half) a wall of 3 x 2 spheres stands in a vertical plane through the base axis,
     with the start and the goal on either side of it: "target = goal" presses the arm into the wall's middle
-    (greedy success ~10 % on traps, ~50 % overall); lifting the target over the wall first solves ~93 %.
+    (greedy success ~20 % on traps, ~55 % overall); lifting the target over the wall first solves ~96 %.
 
     ## Action Space
 
@@ -314,8 +318,9 @@ class PandaReachEnv(FabricEnv):
 
     At rest in the reaching pose ``start`` (TCP 0.52 m out, 0.36 m up) turned by joint 1, joints 2-7 within
     +-0.1 rad. Trap episodes: the wall's plane has a yaw in [-0.3, 0.3], its center 0.38-0.44 m from the base
-    axis and 0.30-0.34 m high (spheres of radius 0.12 m, 0.2 m apart); joint 1 starts 0.75-0.95 rad to one side,
-    the goal lies 0.75-0.95 rad to the other, 0.45-0.6 m out, 0.2-0.4 m up. Open episodes: joint 1 in
+    axis and 0.54-0.58 m high (spheres of radius 0.12 m, 0.2 m apart); joint 1 starts 0.75-0.95 rad to one side
+    (turned further in steps of 0.05 rad, up to 0.5, until the link spheres are 2 cm clear of the wall: ~30 % of
+    the starts), the goal lies 0.75-0.95 rad to the other, 0.45-0.6 m out, 0.2-0.4 m up. Open episodes: joint 1 in
     [-1.2, 1.2], the goal at a yaw in [-1.4, 1.4], 0.3-0.7 m out, 0.1-0.7 m up. Up to 2 random spheres
     (radius 0.05-0.12 m): near the segment from the TCP to the goal in open episodes, anywhere in front in trap
     episodes; they keep 0.15 m from the start's link-sphere centers, the goal, each other and the wall.
@@ -326,8 +331,8 @@ class PandaReachEnv(FabricEnv):
     inside an obstacle, two spheres of a self-collision pair touching, or a joint limit crossed; only in
     acceleration mode). Truncation: 100 steps (5 s).
 
-    One step is 1 semi-implicit Euler step of dt = 0.05 s (1 fabric evaluation): the guarantee harness first
-    fails at dt = 0.15 s. ``info`` as ``PointMassEnv``; ``min_clearance`` is the smallest surface distance
+    One step is 1 safe semi-implicit Euler step of dt = 0.05 s (see ``PointMassEnv``; any integrator and dt <= 0.1 s
+    keep the guarantee). ``info`` as ``PointMassEnv``; ``min_clearance`` is the smallest surface distance
     between link spheres and obstacles and between the spheres of the self-collision pairs (m).
 
     ## Arguments

@@ -33,7 +33,7 @@ EXTRA = 3  # random circles (slots 3..5)
 class PlanarArmConfig(TaskConfig):
     """PlanarArm-v0 constants (m, s, rad)."""
 
-    dt: float = 0.025  # the guarantee harness first fails at dt = 0.075 (1 substep): a 3x margin
+    dt: float = 0.025  # integrator step: any dt <= MAX_DT keeps the guarantee (safe steps); smaller is more accurate
     substeps: int = 4
     lengths: tuple[float, ...] = (1.2, 1.0, 0.8)
     base_height: float = 0.2  # the base joint's height above the floor (y = 0)
@@ -231,8 +231,8 @@ class PlanarArmEnv(FabricEnv):
     in a circle or below the floor, or a joint limit crossed; only in acceleration mode). Truncation: 150
     steps (15 s).
 
-    One step is 4 semi-implicit Euler substeps of dt = 0.025 s (4 fabric evaluations). The guarantee harness
-    first fails at dt = 0.1 s with one substep. ``info`` as ``PointMassEnv``; ``min_clearance`` is the true link
+    One step is 4 safe semi-implicit Euler substeps of dt = 0.025 s (see ``PointMassEnv``; any integrator and
+    dt <= 0.1 s keep the guarantee). ``info`` as ``PointMassEnv``; ``min_clearance`` is the true link
     clearance (m): the smallest distance of a link segment to a circle's surface or of a joint to the floor.
 
     ## Arguments

@@ -22,7 +22,7 @@ EXTRA = 3  # random circles (slots 7..9)
 class PointMassConfig(TaskConfig):
     """PointMass-v0 constants (m, s)."""
 
-    dt: float = 0.05  # the guarantee harness first fails at dt = 0.15 (1 substep): a 2-3x margin
+    dt: float = 0.05  # integrator step: any dt <= MAX_DT keeps the guarantee (safe steps); smaller is more accurate
     substeps: int = 2
     limit: float = 3.0  # coordinate limits [-limit, limit]^2
     workspace: float = 3.5  # targets and observations live in [-workspace, workspace]^2
@@ -186,8 +186,9 @@ class PointMassEnv(FabricEnv):
     ``joint_limit_violation``; possible only in acceleration mode). Truncation: 150 steps (15 s) by
     ``gymnasium.make``'s TimeLimit (the vector env counts steps itself).
 
-    One step is 2 semi-implicit Euler substeps of dt = 0.05 s (2 fabric evaluations). The guarantee harness
-    (random, bang-bang and adversarial actions) first fails at dt = 0.15 s with one substep.
+    One step is 2 safe semi-implicit Euler substeps of dt = 0.05 s (``torchfabrics.integrate.safe_step``: rows near
+    a boundary split theirs, ``info["substeps"]`` counts the integration steps, ``info["stalled"]`` flags a row held
+    at rest). Any integrator and dt <= 0.1 s keep the guarantee (tested).
 
     ``info``: ``q``, ``qd``, ``success``, ``collision``, ``joint_limit_violation``, ``min_clearance``
     (smallest circle surface distance over the step's substeps, m), ``limit_margin`` (m), ``energy`` (He + psi

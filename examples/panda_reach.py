@@ -1,9 +1,9 @@
 """A Franka Panda fabric reaching a sequence of targets among sphere obstacles.
 
 The fabric: base inertia, the 14 joint-limit margins as one barrier group, redundancy resolution toward the
-ready configuration (eq. 161-163), an attractor on the TCP (eq. 123-125), the 18 link spheres against K obstacle
-spheres as one barrier group, a self-collision barrier on the listed sphere pairs, damping switched by the goal
-distance and speed control. Each target starts from the previous target's final state.
+ready configuration (eq. 161-163), an attractor on the TCP (eq. 123-125), the link spheres (they cover the real
+links) against K obstacle spheres as one barrier group, a self-collision barrier on the listed sphere pairs,
+damping switched by the goal distance and speed control. Each target starts from the previous target's final state.
 
     python examples/panda_reach.py --out outputs/
 
@@ -35,7 +35,7 @@ from torchfabrics.robots import Robot, load_panda
 
 TARGETS = ((0.45, 0.35, 0.35), (0.5, -0.35, 0.3), (0.35, -0.2, 0.75), (0.3, 0.45, 0.55), (0.55, 0.0, 0.45))  # m
 OBSTACLES = ((0.55, 0.0, 0.3, 0.08), (0.45, -0.05, 0.65, 0.07), (0.25, 0.35, 0.3, 0.07), (0.6, 0.3, 0.6, 0.06))
-DT, STEPS = 0.01, 400  # RK4 step (s) and steps per target (4 s)
+DT, STEPS = 0.01, 600  # RK4 step (s) and steps per target (6 s: the barrier slows the last mm near an obstacle)
 
 
 def panda_fabric(robot: Robot, self_collision: bool = True, obstacles: bool = True) -> tf.Fabric:

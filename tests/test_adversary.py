@@ -52,7 +52,7 @@ def random_config(task_class, gen: torch.Generator) -> dict:
     u = lambda lo, hi: float(lo + (hi - lo) * torch.rand(1, generator=gen))  # noqa: E731
     config = {
         "method": ["euler", "semi_implicit", "rk4"][int(torch.randint(0, 3, (1,), generator=gen))],
-        "dt": u(0.005, 0.05),
+        "dt": u(0.005, 0.1),
         "substeps": int(torch.randint(1, 4, (1,), generator=gen)),
         "damping_minimum": 10 ** u(-2, 0.3),
         "attractor_gain": 10 ** u(0, 1.3),
@@ -65,9 +65,9 @@ def random_config(task_class, gen: torch.Generator) -> dict:
 
 @pytest.mark.parametrize("task_class", [PointMassTask, PlanarArmTask], ids=["PointMass", "PlanarArm"])
 def test_random_valid_configs_and_near_boundary_starts_never_violate(task_class):
-    """3 random configs (any integrator, dt up to 0.05, damping down to the paper's 0.01, gains up to 20, no rest
-    barrier in 30 %), each with 32 starts near a limit under the mixed adversary for 25 steps (a longer run of more
-    configs: ``python -m bench.bench_guarantees``)."""
+    """3 random configs (any integrator, dt up to the documented maximum 0.1, damping down to the paper's 0.01, gains
+    up to 20, no rest barrier in 30 %), each with 32 starts near a limit under the mixed adversary for 25 steps
+    (longer runs per documented option: ``python -m bench.bench_safety``)."""
     gen = torch.Generator().manual_seed(7)
     for trial in range(3):
         config = random_config(task_class, gen)
@@ -83,3 +83,27 @@ def test_random_valid_configs_and_near_boundary_starts_never_violate(task_class)
             assert bool(torch.isfinite(state.q).all() and torch.isfinite(state.qd).all()), config
         assert math.isfinite(float(info["energy"].max()))
 
+
+
+def test_the_panda_with_euler_from_starts_at_its_elbow_limits_never_violates():
+    """The issue's cases: ``method="euler"`` (it left the limits by 6,694 rad in 3.5 % of greedy episodes) and starts
+    0.05 rad (it ended at -24.5 rad) or 1e-3 rad from the elbow's limits, under greedy and mixed actions."""
+    task = PandaReachTask(method="euler")
+    keys = torch.arange(24)
+    q, scene = task.sample(uniform(keys, task.draws, task.dtype, task.device))
+    margin = torch.tensor([0.05, 1e-3], dtype=q.dtype).repeat(12)
+    q[:, 3] = torch.where(torch.arange(24) % 4 < 2, task.upper[3] - margin, task.lower[3] + margin)
+    ok = task.clearance(q, scene) > 1e-3
+    state, _ = task.reset(keys[ok], options={"q": q[ok]})
+    policy = mixed(int(ok.sum()), seed=0)
+    for t in range(30):
+        action = policy(task, state) if t % 2 else torch.zeros(int(ok.sum()), 3, dtype=task.dtype)
+        state, _, _, _, info = task.step(state, action)
+        assert not bool((info["collision"] | info["joint_limit_violation"]).any())
+        assert bool(torch.isfinite(state.qd).all())
+    assert int(ok.sum()) >= 12
+
+
+def test_a_config_dt_above_the_tested_maximum_is_refused():
+    with pytest.raises(ValueError, match=r"dt must be <= 0.1"):
+        PointMassTask(dt=0.2)

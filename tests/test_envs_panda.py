@@ -71,11 +71,11 @@ def test_greedy_fails_on_traps_and_a_detour_solves_them():
     rate, trap_rate, open_rate = success.mean(), success[trap].mean(), success[~trap].mean()
     print(f"PandaReach greedy: {rate:.3f} (trap {trap_rate:.3f}, open {open_rate:.3f})")
     assert 0.35 < trap.mean() < 0.65  # about half the scenes are traps (trap_fraction = 0.5)
-    assert 0.35 < rate < 0.7  # clearly below 100 % (measured 0.52)
-    assert trap_rate < 0.25 and open_rate > 0.85  # measured 0.10 and 0.97
+    assert 0.35 < rate < 0.7  # clearly below 100 % (measured 0.56)
+    assert trap_rate < 0.25 and open_rate > 0.85  # measured 0.21 and 0.93
     solved, _ = first_episode_success(PandaReachVectorEnv(num_envs=256, trap_fraction=1.0), lift_detour, seed=11)
     print(f"PandaReach scripted detour on traps: {solved.mean():.3f}")
-    assert solved.mean() > 0.8  # the traps are solvable by moving the target (measured 0.93)
+    assert solved.mean() > 0.8  # the traps are solvable by moving the target (measured 0.96)
 
 
 def test_the_env_measures_what_the_barriers_keep_positive():
@@ -125,7 +125,7 @@ def test_scenes_are_collision_free_and_the_traps_block():
     task = PandaReachTask()
     q, scene = scenes(task, 20_000)
     assert bool((task.limit_margin(q) > 0).all())
-    assert float(task.clearance(q, scene).min()) > 0.01  # measured 0.032 m
+    assert float(task.clearance(q, scene).min()) > 0.01  # measured 0.020 m (trap starts turn from the wall to it)
     assert bool(((scene.goal >= task.workspace_lo) & (scene.goal <= task.workspace_hi)).all())
     trap = scene.mask[:, 0]
     assert 0.45 < trap.double().mean() < 0.55
@@ -138,8 +138,8 @@ def test_scenes_are_collision_free_and_the_traps_block():
     segment = ee[:, None] + t[:, None] * (goal - ee)[:, None]  # (T, 201, 3)
     nearest = torch.cdist(segment, wall).amin(1)  # (T, WALL)
     r = task.config.wall_radius
-    assert (nearest.amin(-1) < r).double().mean() > 0.99  # through a sphere (measured 99.5 %)
-    # the rest through the holes between four spheres, narrower than the smallest link sphere (r = 0.03 m)
+    assert (nearest.amin(-1) < r).double().mean() > 0.99  # through a sphere (measured 99.4 %)
+    # the rest through the holes between four spheres, narrower than the smallest link sphere (r = 0.041 m)
     assert bool((nearest.amin(-1) < r + task.robot.sphere_radii.min()).all())
 
 
@@ -164,7 +164,8 @@ def test_self_collisions_are_measured_and_prevented():
     # potential mode: the target is a sphere center on links 0-5, followed for 5 s
     env = PandaReachVectorEnv(num_envs=256)
     env.reset(seed=2)
-    which = torch.randint(0, 12, (256,), generator=torch.Generator().manual_seed(0))
+    lower = sum(link in {f"panda_link{k}" for k in range(6)} for link in env.task.robot.spheres.links)
+    which = torch.randint(0, lower, (256,), generator=torch.Generator().manual_seed(0))  # spheres on links 0-5
     i, j = env.task.pairs.unbind(-1)
     r, closest = env.task.sphere_radii, float("inf")
     for _ in range(100):
@@ -173,7 +174,7 @@ def test_self_collisions_are_measured_and_prevented():
         assert not info["collision"].any()
         points = env.task.body_points(env._state.q)
         closest = min(closest, float(((points[:, i] - points[:, j]).norm(dim=-1) - r[i] - r[j]).min()))
-    assert 0.01 < closest < 0.05  # pressed against itself (measured 0.030 m: the rest barrier's clearance)
+    assert 0.01 < closest < 0.05  # pressed against itself (measured 0.042 m: the rest barrier's clearance)
 
 
 def test_bad_config_raises_naming_the_argument():

@@ -103,11 +103,11 @@ def test_shared_motion_equals_separate_calls(panda):
 
 
 def test_spheres_cover_the_links(panda):
-    """Every point of the straight segments joint origin -> joint origin -> flange -> TCP lies within 1 cm of a
-    sphere at 200 random configurations (the straight elbow-wrist segment cuts the L-shaped link-4 corner the
-    spheres follow: measured 4 mm outside); 10-25 spheres."""
+    """Every point of the straight segments joint origin -> joint origin -> flange -> TCP lies inside a sphere at
+    200 random configurations (measured: >= 8.9 mm inside; tests/test_panda_cover.py checks the real links'
+    surfaces); 20-60 spheres (32 fitted to the real links, see panda_assets)."""
     S = len(panda.sphere_radii)
-    assert 10 <= S <= 25 and bool((panda.sphere_radii > 0).all())
+    assert 20 <= S <= 60 and bool((panda.sphere_radii > 0).all())
     q = torch.cat([panda.ready[None], random_q(panda, 200, seed=4)])
     nodes = torch.cat(
         [
@@ -121,7 +121,7 @@ def test_spheres_cover_the_links(panda):
     samples = (nodes[:, :-1, None] + s * (nodes[:, 1:, None] - nodes[:, :-1, None])).flatten(1, 2)  # (B, 360, 3)
     centers = panda.collision_points()(q).view(q.shape[0], S, 3)
     outside = (torch.cdist(samples, centers) - panda.sphere_radii).min(-1).values  # < 0: inside some sphere
-    assert float(outside.max()) < 0.01
+    assert float(outside.max()) < 0
 
 
 def test_self_collision_pairs(panda):
@@ -174,10 +174,17 @@ def test_sphere_distance_with_point_radii(panda):
 
 
 def test_shipped_files_are_packaged():
-    """The assets load through importlib.resources and match pyproject's package-data globs."""
+    """The assets (and the notice and license of the pybullet_data meshes the samples and spheres come from) load
+    through importlib.resources and match pyproject's package-data globs."""
     assets = files("torchfabrics.robots") / "assets"
-    names = sorted(p.name for p in assets.iterdir() if p.name.endswith((".urdf", ".yaml")))
-    assert names == ["panda.urdf", "panda_spheres.yaml"]
+    names = sorted(p.name for p in assets.iterdir() if not p.name.startswith((".", "__")))
+    assert names == [
+        "LICENSE-franka_panda-pybullet_data.txt",
+        "NOTICE",
+        "panda.urdf",
+        "panda_spheres.yaml",
+        "panda_surface.npz",
+    ]
     globs = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
     for name in names:
         assert any(fnmatch.fnmatch(f"assets/{name}", g) for g in globs["torchfabrics.robots"])
@@ -236,9 +243,11 @@ def load_example():
 
 @pytest.mark.slow
 def test_panda_reach_example(tmp_path):
-    """5 targets among 4 obstacles: each reached to < 2 mm and nearly at rest after 4 s; over the whole
-    trajectory (2000 RK4 steps) no joint limit is crossed, no link sphere enters an obstacle and no self-collision
-    pair touches — all measured at every step."""
+    """5 targets among 4 obstacles: each reached to < 2 mm and nearly at rest after 6 s; over the whole
+    trajectory (3000 RK4 steps) no joint limit is crossed, no link sphere enters an obstacle and no self-collision
+    pair touches — all measured at every step. (The spheres cover the real links, hand and fingers included: at the
+    last target, 7 cm above an obstacle, the obstacle barrier slows the last mm: 5.2 mm after the example's 4 s,
+    0.75 mm after 6 s; the spheres come within 9 mm of the obstacles.)"""
     example = load_example()
     result = example.reach()
     assert max(result.errors) < 2e-3

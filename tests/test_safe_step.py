@@ -8,6 +8,7 @@ import torchfabrics as tf
 from torchfabrics._checks import unchecked
 from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, Spheres, attractor
 from torchfabrics.integrate import INTEGRATORS, Safety, evaluate, safe_step
+from torchfabrics.robots import Robot, chain_from_urdf
 
 D = torch.float64
 METHODS = sorted(INTEGRATORS)
@@ -144,3 +145,42 @@ def test_plain_callables_take_the_plain_step_and_a_diverged_result_raises():
         tf.step(lambda q, qd: torch.full_like(q, float("inf")), q, qd, 0.1, "euler")
     with pytest.raises(ValueError, match="fraction"):
         Safety(fraction=1.0)
+
+
+IIWA_URDF = """<?xml version="1.0"?>
+<robot name="iiwa_like">
+  <link name="link_0"/> <link name="link_1"/> <link name="link_2"/> <link name="link_3"/> <link name="link_4"/>
+  <link name="link_5"/> <link name="link_6"/> <link name="link_7"/> <link name="tool"/>
+""" + "".join(
+    f"""  <joint name="j{i + 1}" type="revolute"><parent link="link_{i}"/><child link="link_{i + 1}"/>
+    <origin xyz="0 0 {z}" rpy="{rx} 0 0"/><axis xyz="0 0 1"/>
+    <limit lower="-{lim}" upper="{lim}" effort="100" velocity="1.5"/></joint>
+"""
+    for i, (z, rx, lim) in enumerate(
+        [(0.1575, 0, 2.967), (0.2025, 1.5708, 2.094), (0.2045, -1.5708, 2.967), (0.2155, 1.5708, 2.094),
+         (0.1845, -1.5708, 2.967), (0.2155, 1.5708, 2.094), (0.081, -1.5708, 3.054)]
+    )
+) + """  <joint name="tool_joint" type="fixed"><parent link="link_7"/><child link="tool"/>
+    <origin xyz="0 0 0.126"/></joint>
+</robot>"""  # a KUKA iiwa 14-like arm from its published link offsets and joint limits
+
+
+@pytest.mark.parametrize("method", METHODS)
+def test_a_seven_dof_urdf_arm_never_leaves_its_limits_at_dt_005(method):
+    """The issue's KUKA-class case (it raised "q is outside the limits" 11 s into a rollout at dt 0.03-0.05): library
+    components only, goals out of reach, starts within 1e-3 rad of a limit, 12 s at dt 0.05: inside, finite.
+    (Plain fixed steps of the same fabric: 6 of the 8 rows leave the limits or diverge, with every integrator.)"""
+    robot = chain_from_urdf(IIWA_URDF, end_link="tool")
+    tcp = Robot(robot, "tool").end_effector()
+    goal_map = GoalOffset() @ tcp
+    leaf, forcing = attractor(goal_map, k=10.0)
+    fabric = tf.Fabric([BaseInertia(), JointLimits(robot.lower, robot.upper), leaf], [forcing],
+                       tf.Damping(minimum=0.01, map=goal_map), tf.SpeedControl()).double()
+    g = torch.Generator().manual_seed(3)
+    B = 8
+    q = (2 * torch.rand(B, 7, generator=g, dtype=D) - 1) * robot.upper * 0.8
+    q[:, 3] = robot.upper[3] - 1e-3  # the elbow at its limit
+    goal = 2.0 * torch.nn.functional.normalize(torch.randn(B, 3, generator=g, dtype=D), dim=-1)  # 2 m: out of reach
+    qs, qds = tf.rollout(fabric, q, torch.zeros_like(q), 0.05, 240, method, goal=goal)
+    assert bool(torch.isfinite(qs).all() and torch.isfinite(qds).all())
+    assert bool(((qs > robot.lower) & (qs < robot.upper)).all())

@@ -10,7 +10,11 @@ next step's first evaluation) and accept iff everything is finite and
     x_i(q') >= fraction * x_i(q)          for every barrier distance x_i (fraction to the boundary, in (0, 1))
     E(q', qd') <= E(q, qd) + tol           E = He + psi, tol = (energy_rate h + 1e3 eps) (1 + |E(q, qd)|)
 
-else halve that row's h and retry; after an accepted proposal h doubles again (up to what is left of dt).
+(less, in E(q', qd'), the energy of barriers that were not approaching at (q, qd) and are at (q', qd'): their
+metric switched on within the step (eq. 135) and weighs a velocity that the unswitched, finite acceleration made;
+without this a row at rest against a wall could never move),
+
+else halve that row's h and retry; after two accepted proposals in a row h doubles again (up to what is left of dt).
 Why x stays positive: x(q) > 0 at the start (checked), and every accepted state has x >= fraction x(previous)
 > 0, so by induction every state a step returns is interior. Why it ends: x is continuous and the proposal
 tends to (q, qd) as h -> 0 (x(q') = x(q) + O(h) >= fraction x(q) once h <~ (1 - fraction) x / |xd|, and

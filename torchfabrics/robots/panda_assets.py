@@ -66,8 +66,7 @@ def frame_error(urdf: Path, configurations: int = 16, seed: int = 0) -> float:
 def sample_link(meshes: list[tuple[np.ndarray, np.ndarray]], count: int, seed: int) -> tuple[np.ndarray, ...]:
     """``count`` area-weighted samples (points, normals) on the surface of the union of ``meshes`` (vertices,
     faces), in the link frame: samples inside another of the meshes are not on the union's surface."""
-    area = [0.5 * np.linalg.norm(np.cross(*(v[f][:, 1:] - v[f][:, :1]).transpose(1, 0, 2)), axis=-1).sum()
-            for v, f in meshes]  # fmt: skip
+    area = [fit.mesh_area(v, f) for v, f in meshes]
     points, normals = [], []
     for k, (v, f) in enumerate(meshes):
         p, n = fit.sample_surface(v, f, int(4 * count * area[k] / sum(area)) + 1, seed=seed + k)

@@ -23,7 +23,7 @@ The fit (``fit_spheres``), for samples p_i with outward unit normals n_i:
 
 So every sample lies in some sphere (|p - c| <= r, exactly: r is a max of such distances) and ``margin`` trades
 the count for how far the spheres bulge past the surface (larger margin: fewer, fatter spheres). Costs O(N^2)
-time and memory in the N samples of a link (a few thousand: well under a second each).
+time and memory in the N samples of a link (3000: about a second per link on one CPU thread).
 """
 
 from __future__ import annotations
@@ -62,6 +62,12 @@ def transform_mesh(vertices: np.ndarray, T) -> np.ndarray:
     """Vertices (V, 3) moved by the (4, 4) transform ``T``."""
     T = np.asarray(T, dtype=np.float64)
     return vertices @ T[:3, :3].T + T[:3, 3]
+
+
+def mesh_area(vertices, faces) -> float:
+    """The surface area of a triangle mesh."""
+    tri = np.asarray(vertices, dtype=np.float64)[np.asarray(faces)]  # (F, 3, 3)
+    return float(0.5 * np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=-1).sum())
 
 
 def sample_surface(vertices, faces, count: int, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
@@ -174,7 +180,8 @@ def fit_spheres(points, normals, margin: float = 0.02, pad: float = 0.0) -> tupl
         if bool(torch.equal(new, r)):
             break
         r = new
-    keep = r > 0  # a sphere that lost all its samples
+    keep = torch.zeros_like(r, dtype=torch.bool)
+    keep[owner] = True  # drop a sphere that lost all its samples to the others
     return c[keep], r[keep] + pad
 
 
@@ -244,7 +251,7 @@ def spheres_yaml(spheres: Mapping, pairs, header: str = "", comments: Mapping | 
         note = (comments or {}).get(link)
         lines.append(f"  {link}:" + (f"  # {note}" if note else ""))
         for center, radius in zip(_as_tensor(centers).tolist(), _as_tensor(radii).tolist(), strict=True):
-            rounded = [round(v, digits) for v in center]
+            rounded = [round(v, digits) + 0.0 for v in center]  # + 0.0: no "-0.0000"
             shift = math.dist(rounded, center)  # rounding the center moves it: grow the radius by as much
             r = math.ceil((radius + shift) * scale - 1e-9) / scale
             lines.append("    - [" + ", ".join(f"{v:.{digits}f}" for v in [*rounded, r]) + "]")
@@ -274,8 +281,6 @@ def load_samples(source) -> dict[str, tuple[Tensor, Tensor]]:
         source = Path(source)
     with source.open("rb") as f, np.load(f) as data:
         links = [key[: -len(".points")] for key in data.files if key.endswith(".points")]
-        out = {}
-        for link in links:
-            normals = torch.nn.functional.normalize(torch.from_numpy(data[f"{link}.normals"].astype(np.float64)), dim=-1)
-            out[link] = (torch.from_numpy(data[f"{link}.points"].astype(np.float64)), normals)
-    return out
+        arrays = {key: torch.from_numpy(data[key].astype(np.float64)) for key in data.files}
+    unit = torch.nn.functional.normalize
+    return {link: (arrays[f"{link}.points"], unit(arrays[f"{link}.normals"], dim=-1)) for link in links}
