@@ -35,10 +35,11 @@ class AdversaryResult:
 
 
 def episode_scores(task: FabricTask, keys: torch.Tensor, actions: torch.Tensor) -> torch.Tensor:
-    """The smallest clearance / limit margin (B,) of each episode reset with ``keys`` (B,) under the open-loop
-    ``actions`` (B, T, A) (the whole horizon, also after a success or violation)."""
+    """The smallest clearance / limit margin (B,) over the steps of each episode reset with ``keys`` (B,) under the
+    open-loop ``actions`` (B, T, A) (the whole horizon, also after a success or violation; the start state, which
+    no action chooses, is not scored)."""
     state, _ = task.reset(keys)
-    score = torch.minimum(task.clearance(state.q, state.scene), task.limit_margin(state.q))
+    score = torch.full((keys.shape[0],), float("inf"), dtype=task.dtype, device=task.device)
     for t in range(actions.shape[1]):
         state, _, _, _, info = task.step(state, actions[:, t])
         score = torch.minimum(score, torch.minimum(info["min_clearance"], info["limit_margin"]))

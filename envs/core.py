@@ -303,6 +303,7 @@ class FabricTask:
         spheres = Spheres(scene.centers, scene.radii, scene.mask)
         B = q.shape[0]
         substeps = torch.zeros(B, dtype=torch.int64, device=q.device)
+        rejected = torch.zeros_like(substeps)
         stalled = torch.zeros(B, dtype=torch.bool, device=q.device)
         whole = torch.ones(B, dtype=torch.bool, device=q.device)
         if self.action_mode == "potential":
@@ -326,6 +327,7 @@ class FabricTask:
             else:
                 q, qd, first, report = safe_step(self.fabric, q, qd, cfg.dt, cfg.method, self.safety, first, **inputs)
                 substeps, stalled = substeps + report.substeps, stalled | report.stalled
+                rejected = rejected + report.rejected
                 whole = whole & (report.substeps == 1) & (report.rejected == 0)
             points, ee = self.kinematics(q) if k == cfg.substeps - 1 else (self.body_points(q), None)
             c, m = self.clearance(q, scene, points), self.limit_margin(q)
@@ -353,6 +355,7 @@ class FabricTask:
             "target": target,
             "action_clipped": clipped,
             "substeps": substeps,
+            "rejected": rejected,
             "stalled": stalled,
         }
         return new, self.observe(new, ee), reward, success | violation, info, whole

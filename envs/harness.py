@@ -24,6 +24,7 @@ class StressResult:
     episodes: int = 0
     substeps: int = 0  # integration steps taken (a substep of dt is 1 unless a safe step had to split it)
     max_substeps: int = 0  # the most integration steps one env step took
+    rejected: int = 0  # proposals the safe step rejected (each cost a fabric evaluation, as an accepted one)
     stalled: int = 0  # env steps in which a row was braked to rest (the safe step could not advance it)
 
 
@@ -53,6 +54,7 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0) -> StressRes
         result.substeps += int(info["substeps"].sum())
         result.max_substeps = max(result.max_substeps, int(info["substeps"].max()))
         result.stalled += int(info["stalled"].sum())
+        result.rejected += int(info["rejected"].sum())
     return result
 
 
