@@ -184,3 +184,17 @@ def test_a_seven_dof_urdf_arm_never_leaves_its_limits_at_dt_005(method):
     qs, qds = tf.rollout(fabric, q, torch.zeros_like(q), 0.05, 240, method, goal=goal)
     assert bool(torch.isfinite(qs).all() and torch.isfinite(qds).all())
     assert bool(((qs > robot.lower) & (qs < robot.upper)).all())
+
+
+def test_a_state_that_overflows_float32_raises_instead_of_returning_nan():
+    """|qd| = 1e17 is finite in float32, but the fabric's terms overflow: a clear error, not a NaN qdd."""
+    goal_map = GoalOffset()
+    leaf, forcing = attractor(goal_map)
+    fabric = tf.Fabric([BaseInertia(), JointLimits([-1, -1], [1, 1]), leaf], [forcing], tf.Damping(map=goal_map),
+                       tf.SpeedControl())
+    q, qd, goal = torch.zeros(2, 2), torch.tensor([[1e17, 0.0], [1.0, 1.0]]), torch.zeros(2, 2)
+    with pytest.raises(ValueError, match=r"qdd is not finite at batch entries \[0\].*float32"):
+        fabric(q, qd, goal=goal)
+    with pytest.raises(ValueError, match="qdd is not finite"):
+        tf.step(fabric, q, qd, 0.05, goal=goal)
+    assert bool(torch.isfinite(fabric(q[1:], qd[1:], goal=goal[1:])).all())

@@ -23,7 +23,15 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from ._checks import check_inputs, check_instance, check_positive, check_real, check_state, check_tensor
+from ._checks import (
+    check_inputs,
+    check_instance,
+    check_positive,
+    check_real,
+    check_state,
+    check_tensor,
+    data_checks,
+)
 from .energy import Energy
 from .geometry import Geometry
 from .jacobian import Jacobian, add_metrics, assemble
@@ -254,6 +262,12 @@ class Fabric(nn.Module):
         if self.damping is not None:
             beta = beta + self.damping(q, qd, inputs, cache)
         qdd = accel + (alpha_ex - beta).unsqueeze(-1) * qd
+        if data_checks() and not bool(torch.isfinite(qdd).all()):
+            bad = torch.nonzero(~torch.isfinite(qdd).all(-1)).flatten()[:8].tolist()
+            raise ValueError(
+                f"qdd is not finite at batch entries {bad}: the state's terms overflow {q.dtype} (|qd| = "
+                f"{float(qd[bad[0]].abs().max()):.3g}); use float64 or smaller velocities"
+            )
         if not return_info:
             return qdd
         barriers = self._barriers(q, qd, inputs, cache)
