@@ -34,9 +34,7 @@ def _flat_advance(task: FabricTask, q, qd, goal, centers, radii, mask, hold, a, 
 
 
 class CompiledStep:
-    """``step(state, action)`` of ``task`` with its tensor math compiled once for the batch size in use.
-
-    """
+    """``step(state, action)`` of ``task`` with its tensor math compiled once for the batch size in use."""
 
     def __init__(self, task: FabricTask):
         if task.config.method not in COMPILABLE_METHODS:

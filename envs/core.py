@@ -306,6 +306,7 @@ class FabricTask:
         rejected = torch.zeros_like(substeps)
         stalled = torch.zeros(B, dtype=torch.bool, device=q.device)
         whole = torch.ones(B, dtype=torch.bool, device=q.device)
+        whole_step = torch.full((B,), cfg.dt, dtype=q.dtype, device=q.device)  # the fast path's h per row
         if self.action_mode == "potential":
             target = scene.goal + cfg.target_scale * a
             target = torch.maximum(torch.minimum(target, self.workspace_hi), self.workspace_lo)
@@ -321,8 +322,7 @@ class FabricTask:
                 q, qd = INTEGRATORS[cfg.method](lambda *_: qdd, q, qd, cfg.dt, {}, qdd)
                 substeps = substeps + 1
             elif fast:
-                h = torch.full((B,), cfg.dt, dtype=q.dtype, device=q.device)
-                q, qd, first, ok = propose(self.fabric, q, qd, h, cfg.method, first, inputs, self.safety)
+                q, qd, first, ok = propose(self.fabric, q, qd, whole_step, cfg.method, first, inputs, self.safety)
                 whole, substeps = whole & ok, substeps + 1
             else:
                 q, qd, first, report = safe_step(self.fabric, q, qd, cfg.dt, cfg.method, self.safety, first, **inputs)

@@ -64,9 +64,8 @@ class Leaf(nn.Module):
         x, xd, Jdqd, J = self.map.linearize(q, qd, inputs, cache)  # (B, m) each and the Jacobian
         Me, fe, He = self.energy.terms(x, xd)
         h2 = None if self.geometry is None else self.geometry(x, xd)
-        times = (lambda v: Me * v) if Me.ndim == xd.ndim else (lambda v: mv(Me, v))  # noqa: E731 (diagonal or full)
-        Mk = times(Jdqd)
-        return J, Me, Mk if h2 is None else times(h2) + Mk, fe + Mk, He
+        Mk = _times(Me, Jdqd)
+        return J, Me, Mk if h2 is None else _times(Me, h2) + Mk, fe + Mk, He
 
     def task_terms(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, ...]:
         """J (B, m, n) and the task-space terms Me J (B, m, n), Me (h2 + Jdot qd) (B, m),
@@ -244,7 +243,8 @@ class Fabric(nn.Module):
         q, qd = check_state(q, qd)
         check_inputs(inputs, self._input_set, "Fabric")
         cache: dict = {}
-        M, F, He, psi = self._pull(q, qd, inputs, cache, return_info)  # (B, n, n), (B, n, 3): f_h, f_e, d_q psi
+        # (B, n, n), (B, n, 3) = [f_h, f_e, d_q psi]; with return_info He, psi (B,) and the barrier terms (B, m)
+        M, F, He, psi, barriers = self._pull(q, qd, inputs, cache, return_info)
         sol = solve(M, F[..., ::2])  # (B, n, 2): h, M^-1 d_q psi
         h, accel, force = sol[..., 0], -sol[..., 0] - sol[..., 1], F[..., 2]
         # qd . [M qd, f_h, f_e, h, M^-1 d_q psi, qd] in one product, (B, 6)
@@ -270,31 +270,18 @@ class Fabric(nn.Module):
             )
         if not return_info:
             return qdd
-        barriers = self._barriers(q, qd, inputs, cache)
         return qdd, FabricInfo(M, h, force, accel, He, psi, alpha_le, alpha_ex, beta, eta, *barriers)
-
-    def _barriers(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, Tensor, Tensor]:
-        """The barrier leaves' distances, rates and energies (B, m) each (the maps' evaluations are memoised)."""
-        xs, xds, es = [q[:, :0]], [q[:, :0]], [q[:, :0]]
-        for leaf in self.leaves:
-            if leaf.barrier:
-                lin = leaf.map.linearize(q, qd, inputs, cache)
-                Me = leaf.energy.terms(lin.x, lin.xd)[0]
-                xs.append(lin.x)
-                xds.append(lin.xd)
-                es.append(0.5 * lin.xd * (Me * lin.xd if Me.ndim == lin.xd.ndim else mv(Me, lin.xd)))
-        return torch.cat(xs, -1), torch.cat(xds, -1), torch.cat(es, -1)
 
     def geometry(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Tensor:
         """The unenergized, unforced root geometry's acceleration -h (B, n) (Prop. 6.2)."""
         q, qd = check_state(q, qd)
         check_inputs(inputs, self._input_set, "Fabric.geometry")
-        M, F, _, _ = self._pull(q, qd, inputs, {}, False)
+        M, F, *_ = self._pull(q, qd, inputs, {}, False)
         return -solve(M, F[..., 0])
 
     def _pull(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
         """The root metric M (B, n, n), the root forces F = [f_h, f_e, d_q psi] (B, n, 3) and, if ``value``, He and
-        psi (B,) (else None).
+        psi (B,) and the barrier leaves' distances, rates and energies 1/2 xd_i (Me xd)_i (B, m) each (else None).
 
         The transform tree: leaves and forcing terms on one task map (one instance) are summed in its task space,
         then each task space is pulled back once along its structured Jacobian (``torchfabrics.jacobian``), the
@@ -302,11 +289,16 @@ class Fabric(nn.Module):
         """
         spaces: dict[int, list] = {}  # id(map) -> [J, metric, f_h, f_e, d_x psi]
         energies, potentials = [], []
+        barriers = [[q[:, :0]], [q[:, :0]], [q[:, :0]]]  # distances, rates, energies (m = 0 without barrier leaves)
         for leaf in self.leaves:
             J, Me, fh, fe, He = leaf.spec(q, qd, inputs, cache)
             space = spaces.setdefault(id(leaf.map), [J, None, None, None, None])
             space[1:4] = add_metrics(space[1], Me), _add(space[2], fh), _add(space[3], fe)
             energies.append(He)
+            if value and leaf.barrier:
+                lin = leaf.map.linearize(q, qd, inputs, cache)  # memoised: the evaluation spec used
+                for parts, v in zip(barriers, (lin.x, lin.xd, 0.5 * lin.xd * _times(Me, lin.xd)), strict=True):
+                    parts.append(v)
         for term in self.forcing:
             J, grad, psi = term.spec(q, qd, inputs, cache, value)
             space = spaces.setdefault(id(term.map), [J, None, None, None, None])
@@ -318,9 +310,14 @@ class Fabric(nn.Module):
             specs.append((J, metric, torch.stack([torch.zeros_like(like) if f is None else f for f in forces], -1)))
         M, F = assemble(specs, q.shape[-1])
         if not value:
-            return M, F, None, None
+            return M, F, None, None, None
         psi = torch.stack(potentials, -1).sum(-1) if potentials else torch.zeros_like(q[:, 0])
-        return M, F, torch.stack(energies, -1).sum(-1), psi
+        return M, F, torch.stack(energies, -1).sum(-1), psi, [torch.cat(parts, -1) for parts in barriers]
+
+
+def _times(Me: Tensor, v: Tensor) -> Tensor:
+    """Me v (B, m) for a task metric Me that is a (B, m) diagonal or (B, m, m)."""
+    return Me * v if Me.ndim == v.ndim else mv(Me, v)
 
 
 def _add(a: Tensor | None, b: Tensor) -> Tensor:
