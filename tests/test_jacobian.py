@@ -186,7 +186,7 @@ def test_point_mass_fabric_tree_equals_star():
         "obstacles": Spheres(centers, 0.3 * torch.ones(B, 3, dtype=D)),
     }
     fabric = point_mass_fabric()
-    M, F, _, _ = fabric._pull(q, qd, inputs, {}, False)
+    M, F, *_ = fabric._pull(q, qd, inputs, {}, False)
     M_star, F_star = star_root(fabric, q, qd, inputs)
     close(M, M_star, "point mass M")
     close(F, F_star, "point mass [f_h, f_e, force]")
@@ -203,7 +203,7 @@ def test_panda_fabric_tree_equals_star():
     extra = tf.Leaf(SineMap(3, 4, g) @ robot.end_effector(), SineMetric(4, g))
     fabric = tf.Fabric([*fabric.leaves, extra], list(fabric.forcing), fabric.damping, fabric.speed)
     inputs = {"goal": torch.tensor([[0.45, 0.2, 0.4]], dtype=D).expand(q.shape[0], 3), "obstacles": spheres}
-    M, F, _, _ = fabric._pull(q, qd, inputs, {}, False)
+    M, F, *_ = fabric._pull(q, qd, inputs, {}, False)
     M_star, F_star = star_root(fabric, q, qd, inputs)
     close(M, M_star, "panda M")
     close(F, F_star, "panda [f_h, f_e, force]")
