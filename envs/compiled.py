@@ -19,7 +19,7 @@ import types
 import torch
 from torch import Tensor
 
-from torchfabrics._checks import unchecked
+from torchfabrics.checks import unchecked
 
 from .core import FabricTask, Scene, State
 

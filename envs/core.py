@@ -101,7 +101,7 @@ class TaskConfig:
             raise ValueError(f"dt must be <= {MAX_DT} s (the largest step the guarantee tests cover); got {self.dt}")
         if not isinstance(self.method, str) or self.method not in tf.INTEGRATORS:
             raise ValueError(f"method must be one of {sorted(tf.INTEGRATORS)}; got {self.method!r}")
-        if not 0.0 <= tf._checks.check_real(self.trap_fraction, "trap_fraction") <= 1.0:
+        if not 0.0 <= tf.checks.check_real(self.trap_fraction, "trap_fraction") <= 1.0:
             raise ValueError(f"trap_fraction must be in [0, 1]; got {self.trap_fraction}")
 
     def check_fields(self, **groups) -> None:
@@ -120,7 +120,7 @@ def check_fields(
     """Check the named fields of a config dataclass, each error naming its field: ``positive`` finite numbers
     > 0, ``non_negative`` >= 0, ``counts`` integers >= 1, ``ranges`` (lo, hi) with 0 <= lo <= hi and
     ``positive_ranges`` (lo, hi) with 0 < lo <= hi. Bools and strings are not numbers (TypeError)."""
-    checks = tf._checks
+    checks = tf.checks
     for name in positive:
         checks.check_positive(getattr(config, name), name)
     for name in non_negative:
@@ -147,7 +147,7 @@ def rest_barriers(leaves: list[BarrierLeaf], a1: float) -> list[tf.Forcing]:
     x >= (2 a1 / F)^(1/3) for a force bound F (in x's units). It shares the leaves' maps, so it costs one
     gradient per group. ``a1 = 0`` adds nothing.
     """
-    if tf._checks.check_positive(a1, "rest_barrier", allow_zero=True) == 0:
+    if tf.checks.check_positive(a1, "rest_barrier", allow_zero=True) == 0:
         return []
     return [tf.Forcing(leaf.map, BarrierPotential(a1=a1, a2=0.0)) for leaf in leaves]
 

@@ -71,7 +71,7 @@ class PandaReachConfig(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        checks = tf._checks
+        checks = tf.checks
         self.check_fields(
             positive=("base_inertia", "posture_weight", "attractor_gain", "barrier_lam", "damping_minimum", "speed")
             + ("damping_rate", "wall_radius", "wall_spacing"),

@@ -62,7 +62,7 @@ class PlanarArmConfig(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        checks = tf._checks
+        checks = tf.checks
         self.check_fields(
             positive=("base_height", "posture_weight", "speed", "attractor_gain", "damping_minimum", "damping_rate")
             + ("wall_radius", "wall_spacing"),

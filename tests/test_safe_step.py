@@ -5,7 +5,7 @@ import pytest
 import torch
 
 import torchfabrics as tf
-from torchfabrics._checks import unchecked
+from torchfabrics.checks import unchecked
 from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, Spheres, attractor
 from torchfabrics.integrate import INTEGRATORS, Safety, evaluate, safe_step
 from torchfabrics.robots import Robot, chain_from_urdf

@@ -13,7 +13,7 @@ import torch
 
 import torchfabrics as tf
 import torchfabrics.envs as tfe
-from torchfabrics._checks import unchecked
+from torchfabrics.checks import unchecked
 from torchfabrics.components import (
     AttractorGeometry,
     AttractorPotential,
@@ -528,3 +528,18 @@ def test_a_raising_autoreset_leaves_the_vector_env_as_it_was(monkeypatch):
     *_, truncated, info = vec.step(np.zeros((3, 2)))
     assert truncated.all() and info["_final_obs"].all()
     assert vec._steps.tolist() == [0, 0, 0] and vec._episodes.tolist() == [1, 1, 1]
+
+
+def test_unchecked_is_scoped_to_the_calling_thread():
+    import threading
+
+    from torchfabrics.checks import data_checks
+
+    seen = []
+    with unchecked():
+        worker = threading.Thread(target=lambda: seen.append(data_checks()))
+        worker.start()
+        worker.join()
+        seen.append(data_checks())
+    seen.append(data_checks())
+    assert seen == [True, False, True]  # another thread keeps its checks on; the region ends with them on

@@ -18,7 +18,7 @@ import torch
 from torch import Tensor, nn
 from torch.func import grad, jacrev, vjp, vmap
 
-from ._checks import check_positive
+from .checks import check_positive
 from .spec import mv
 
 EnergyTerms = tuple[Tensor, Tensor, Tensor]  # M (B, m, m) or diag (B, m); f (B, m); H (B,)

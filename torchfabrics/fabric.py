@@ -23,7 +23,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor, nn
 
-from ._checks import (
+from .checks import (
     check_inputs,
     check_instance,
     check_positive,

@@ -11,7 +11,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor, nn
 
-from ._checks import check_instance, check_real
+from .checks import check_instance, check_real
 from .energy import Energy
 from .potential import Potential
 from .spec import solve

@@ -38,7 +38,7 @@ import torch
 from torch import Tensor
 from torch.utils.checkpoint import checkpoint
 
-from ._checks import check_positive, check_state, unchecked
+from .checks import check_positive, check_state, unchecked
 from .fabric import Fabric
 
 Accel = Callable[..., Tensor]  # accel(q (B, n), qd (B, n), **inputs) -> qdd (B, n)

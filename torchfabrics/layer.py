@@ -32,7 +32,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from ._checks import check_positive, check_state
+from .checks import check_positive, check_state
 from .fabric import Fabric
 from .integrate import INTEGRATORS, rollout
 

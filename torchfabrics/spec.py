@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from ._checks import data_checks
+from .checks import data_checks
 
 
 def mv(M: Tensor, v: Tensor) -> Tensor:

@@ -7,7 +7,7 @@ import numpy as np
 import torch
 from torch import Tensor
 
-from .._checks import check_positive, check_tensor
+from ..checks import check_positive, check_tensor
 from ..energy import Isotropic
 from ..fabric import Forcing, Leaf
 from ..geometry import PotentialGeometry

@@ -21,7 +21,7 @@ import torch
 import torch.nn.functional as F
 from torch import Tensor
 
-from .._checks import check_positive
+from ..checks import check_positive
 from ..energy import DiagonalRiemannian
 from ..fabric import Leaf
 from ..geometry import PotentialGeometry

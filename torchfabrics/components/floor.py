@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_array, check_instance, check_int, check_positive, check_real, check_tensor, data_checks
+from ..checks import check_array, check_instance, check_int, check_positive, check_real, check_tensor, data_checks
 from ..energy import Isotropic
 from ..fabric import Leaf
 from ..geometry import Geometry

@@ -11,7 +11,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_positive, check_tensor
+from ..checks import check_positive, check_tensor
 from ..energy import Isotropic
 from ..fabric import Leaf
 from ..geometry import PotentialGeometry

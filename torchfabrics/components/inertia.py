@@ -3,7 +3,7 @@ metric stays positive definite when other priorities vanish."""
 
 from __future__ import annotations
 
-from .._checks import check_instance, check_positive
+from ..checks import check_instance, check_positive
 from ..energy import Euclidean
 from ..fabric import Leaf
 from ..maps import Identity, TaskMap

@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_array, check_positive
+from ..checks import check_array, check_positive
 from ..energy import Isotropic
 from ..geometry import Geometry, PotentialGeometry
 from ..potential import Potential

@@ -11,7 +11,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-from .._checks import check_array, check_instance, check_int, check_tensor, data_checks
+from ..checks import check_array, check_instance, check_int, check_tensor, data_checks
 from ..jacobian import Linearization, PointRows, chain
 from ..maps import Identity, Jacobians, StructuredMap, TaskMap
 from .barrier import BarrierLeaf

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_array, check_tensor, data_checks
+from ..checks import check_array, check_tensor, data_checks
 from ..maps import Jacobians, TaskMap
 
 

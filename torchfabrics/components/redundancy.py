@@ -10,7 +10,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_instance, check_positive, check_tensor
+from ..checks import check_instance, check_positive, check_tensor
 from ..energy import Euclidean
 from ..fabric import Leaf
 from ..geometry import PotentialGeometry

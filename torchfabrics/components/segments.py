@@ -22,7 +22,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import data_checks
+from ..checks import data_checks
 from ..jacobian import DenseJacobian, Linearization
 from ..maps import StructuredMap, TaskMap
 from .barrier import BarrierLeaf

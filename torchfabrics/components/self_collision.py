@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_array, check_instance, check_int, data_checks
+from ..checks import check_array, check_instance, check_int, data_checks
 from ..jacobian import DenseJacobian, Linearization
 from ..maps import StructuredMap, TaskMap
 from .barrier import BarrierLeaf

@@ -17,7 +17,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor, nn
 
-from .._checks import check_array, check_instance, check_int, check_positive, check_tensor
+from ..checks import check_array, check_instance, check_int, check_positive, check_tensor
 from ..energy import Isotropic
 from ..fabric import Leaf
 from ..geometry import Geometry

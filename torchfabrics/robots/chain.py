@@ -22,7 +22,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from .._checks import check_tensor
+from ..checks import check_tensor
 from ..jacobian import DenseJacobian, Linearization
 from ..maps import StructuredMap
 

@@ -5,7 +5,7 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from .._checks import check_array, check_int, check_tensor
+from ..checks import check_array, check_int, check_tensor
 from ..components.segments import SegmentDistance
 from ..maps import Jacobians, TaskMap
 

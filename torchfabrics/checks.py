@@ -1,13 +1,16 @@
-"""Input validation shared by every public entry point.
+"""Input validation shared by every public entry point (public: envs, train and user maps use it too).
 
 All checks raise ``TypeError`` (not a tensor, wrong dtype/device) or ``ValueError`` (shape, range,
-NaN/inf) with a message that names the argument and the expected shape.
+NaN/inf) with a message that names the argument and the expected shape. ``unchecked()`` switches the value
+checks off in the calling thread only (a ``threading.local``, which ``torch.compile`` guards on), never
+process-wide.
 """
 
 from __future__ import annotations
 
 import math
 import numbers
+import threading
 from collections.abc import Iterator
 from contextlib import contextmanager
 
@@ -16,13 +19,13 @@ from torch import Tensor
 
 FLOAT_DTYPES = (torch.float32, torch.float64)  # the supported state dtypes (linalg has no half-precision solve)
 
-_DATA_CHECKS = {"on": True}
+_DATA_CHECKS = threading.local()  # .on: False inside unchecked(); unset (on) in every new thread
 
 
 def data_checks() -> bool:
     """Whether per-call checks of tensor *values* run (NaN/inf, states inside limits and obstacles, singular
     metrics). Always on, except inside ``unchecked()``."""
-    return _DATA_CHECKS["on"]
+    return getattr(_DATA_CHECKS, "on", True)
 
 
 @contextmanager
@@ -30,11 +33,11 @@ def unchecked() -> Iterator[None]:
     """Skip the value checks (each costs a device sync and breaks a ``torch.compile`` graph) in a region whose
     caller validates its inputs before and its results after (the compiled env step does); shape, dtype and
     input-name checks still run."""
-    previous, _DATA_CHECKS["on"] = _DATA_CHECKS["on"], False
+    previous, _DATA_CHECKS.on = data_checks(), False
     try:
         yield
     finally:
-        _DATA_CHECKS["on"] = previous
+        _DATA_CHECKS.on = previous
 
 
 def check_tensor(
