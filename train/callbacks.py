@@ -74,10 +74,11 @@ class CurveCallback(BaseCallback):
             self._evaluate()
 
 
-class CheckpointCallback(BaseCallback):
+class ResumableCheckpointCallback(BaseCallback):
     """Every ``every`` env steps, replace ``folder``'s checkpoint: ``model.zip``, the replay buffer of an
     off-policy agent (``replay_buffer.pkl``) and ``state.json`` (steps, wall_s, cpu_s), written last
-    (``save_checkpoint``: atomically, keeping the previous checkpoint in ``checkpoint.prev``)."""
+    (``save_checkpoint``: atomically, keeping the previous checkpoint in ``checkpoint.prev``), from which ``train``
+    resumes. Unlike SB3's ``CheckpointCallback``, it keeps no numbered history of snapshots."""
 
     def __init__(self, folder: Path, every: int, clock: Clock):
         super().__init__()

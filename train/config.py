@@ -13,6 +13,7 @@ import dataclasses
 import math
 import typing
 from dataclasses import dataclass, field
+from importlib.resources import files
 from pathlib import Path
 from typing import Any
 
@@ -23,7 +24,8 @@ from torchfabrics.envs.core import ACTION_MODES, make_config
 
 from .algos import ACTIVATIONS, ALGORITHMS, HYPERPARAMS, POLICY_KWARGS
 
-CONFIG_DIR = Path(__file__).resolve().parent.parent / "configs"  # the repository's configs/ (editable install)
+# the shipped configs: package data of torchfabrics.configs (the repository's configs/; in a wheel, site-packages)
+CONFIG_DIR = Path(files("torchfabrics.configs"))
 EVAL_SEED = 2**40  # evaluation episodes' seeds start here: far from every training seed
 TRAIN_SEED_STRIDE = 2**20  # run seed s trains on env seeds s * stride + i (no episode shared between seeds)
 ENV_OPTIONS = {"action_mode": str}  # env arguments a config may set besides the env's config fields

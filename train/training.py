@@ -27,10 +27,10 @@ from .callbacks import (
     CHECKPOINT,
     PREVIOUS,
     STAGING,
-    CheckpointCallback,
     Clock,
     CorruptCheckpoint,
     CurveCallback,
+    ResumableCheckpointCallback,
     load_state,
     write_atomic,
 )
@@ -102,7 +102,7 @@ def train(config: RunConfig, run_dir: Path, progress_bar: bool = True, overwrite
     env.seed(train_env_seed(config, steps_done))  # after the model: SB3 seeds the env with config.seed
     callbacks = [CurveCallback(config, run_dir / "curve.csv", clock)]
     if config.checkpoint_every:
-        callbacks.append(CheckpointCallback(run_dir / CHECKPOINT, config.checkpoint_every, clock))
+        callbacks.append(ResumableCheckpointCallback(run_dir / CHECKPOINT, config.checkpoint_every, clock))
     model.learn(
         config.total_steps - steps_done,
         callback=callbacks,
