@@ -19,6 +19,7 @@ import torch
 from bench.timing import medians
 from examples.panda_reach import panda_fabric
 from torchfabrics.components import Spheres
+from torchfabrics.maps import Context, linearize
 from torchfabrics.robots import CollisionSpheres, Robot, load_panda
 
 SIZES = (1, 64, 1024, 4096)
@@ -91,15 +92,15 @@ def run_tcp(seconds: float = 1.0) -> list[dict]:
     with torch.no_grad():
         for B in SIZES:
             q, qd, _, _ = states(robot, B)
-            ours = median_seconds(partial(tcp.jacobians, q, qd), seconds)
+            ours = median_seconds(partial(linearize, tcp, q, qd), seconds)
             rows.append({"B": B, "ours_s": ours, "pk_s": median_seconds(partial(serial.jacobian, q), seconds)})
     return rows
 
 
 def kinematics(maps, q, qd) -> list:
     """x, J and Jdot qd of each map, as the fabric evaluates them (sharing one chain motion per call)."""
-    cache: dict = {}
-    return [m.evaluate(q, qd, {}, cache) for m in maps]
+    ctx = Context(q, qd, {})
+    return [ctx(m) for m in maps]
 
 
 def main(argv=None) -> list[dict]:

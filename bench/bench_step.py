@@ -24,7 +24,8 @@ from torch import Tensor
 import torchfabrics as tf
 from bench.timing import medians
 from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, RBFWeight, SphereObstacles, Spheres, attractor
-from torchfabrics.maps import Jacobians
+from torchfabrics.jacobian import DenseJacobian, Linearization
+from torchfabrics.maps import Context
 
 SIZES = (1, 64, 1024, 4096)
 DTYPES = (torch.float32, torch.float64)
@@ -67,12 +68,14 @@ class SineMap(tf.TaskMap):
     def forward(self, q: Tensor) -> Tensor:
         return q @ self.A.T + self.c * torch.sin(q @ self.W.T + self.b)
 
-    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
+    def linearize(self, ctx: Context) -> Linearization:
         if not self.analytic:
-            return super().jacobians(q, qd)
+            return super().linearize(ctx)
+        q, qd = ctx.q, ctx.qd
         z, w = q @ self.W.T + self.b, qd @ self.W.T  # (B, m)
         J = self.A + (self.c * torch.cos(z)).unsqueeze(-1) * self.W  # (B, m, n)
-        return self(q), J, -self.c * torch.sin(z) * w * w
+        xd = qd @ self.A.T + self.c * torch.cos(z) * w  # J qd
+        return Linearization(self(q), xd, -self.c * torch.sin(z) * w * w, DenseJacobian(J))
 
 
 def seven_dof(analytic: bool) -> tuple[tf.Fabric, callable]:

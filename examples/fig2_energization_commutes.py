@@ -45,7 +45,8 @@ def leaf_energized(polar: Polar | None = None, h2: tf.Geometry | None = None):
     polar, h2 = polar or Polar(), h2 or geometry()
 
     def accel(q: Tensor, qd: Tensor) -> Tensor:
-        x, J, Jdqd = polar.jacobians(q, qd)
+        lin = tf.linearize(polar, q, qd)
+        x, J, Jdqd = lin.x, lin.J.dense(), lin.Jdqd
         xd = (J @ qd.unsqueeze(-1)).squeeze(-1)  # (B, 2)
         eye = torch.eye(2, dtype=q.dtype).expand(q.shape[0], 2, 2)
         energy = tf.Spec(eye, torch.zeros_like(xd))  # Le = 1/2 |xd|^2: Me = I, fe = 0

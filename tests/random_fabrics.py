@@ -6,9 +6,16 @@ import torch
 from torch import Tensor
 
 import torchfabrics as tf
-from torchfabrics.maps import Jacobians
+from torchfabrics.jacobian import DenseJacobian, Linearization
+from torchfabrics.maps import Context
 
 D = torch.float64
+
+
+def jacobians(map: tf.TaskMap, q: Tensor, qd: Tensor, **inputs) -> tuple[Tensor, Tensor, Tensor]:
+    """x (B, m), the dense J (B, m, n) and Jdot qd (B, m) of ``map`` at q, qd (B, n)."""
+    lin = tf.linearize(map, q, qd, **inputs)
+    return lin.x, lin.J.dense(), lin.Jdqd
 
 
 def randn(generator: torch.Generator, *shape: int, scale: float = 1.0) -> Tensor:
@@ -27,10 +34,12 @@ class SineMap(tf.TaskMap):
     def forward(self, q: Tensor) -> Tensor:
         return q @ self.A.T + self.c * torch.sin(q @ self.W.T + self.b)
 
-    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
+    def linearize(self, ctx: Context) -> Linearization:
+        q, qd = ctx.q, ctx.qd
         z, w = q @ self.W.T + self.b, qd @ self.W.T  # (B, m)
         J = self.A + (self.c * torch.cos(z)).unsqueeze(-1) * self.W  # (B, m, n)
-        return self(q), J, -self.c * torch.sin(z) * w * w
+        xd = qd @ self.A.T + self.c * torch.cos(z) * w  # J qd
+        return Linearization(self(q), xd, -self.c * torch.sin(z) * w * w, DenseJacobian(J))
 
 
 class SineMetric(tf.Energy):

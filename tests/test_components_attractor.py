@@ -4,6 +4,7 @@ inertia."""
 
 import pytest
 import torch
+from random_fabrics import jacobians
 
 import torchfabrics as tf
 from torchfabrics.components import (
@@ -31,7 +32,7 @@ def autograd_gradient(potential, x):
 
 def test_goal_offset_is_y_minus_goal_and_checks_the_goal():
     y, goal = points(4), points(4, seed=1)
-    x, J, Jdqd = GoalOffset().jacobians(y, torch.ones_like(y), goal=goal)
+    x, J, Jdqd = jacobians(GoalOffset(), y, torch.ones_like(y), goal=goal)
     assert torch.equal(x, y - goal) and torch.equal(J, torch.eye(2, dtype=D).expand(4, 2, 2))
     assert torch.equal(Jdqd, torch.zeros_like(y))
     with pytest.raises(ValueError, match=r"goal must have shape \(4, 2\)"):

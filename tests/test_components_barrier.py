@@ -3,6 +3,7 @@ limit margins and their errors, and a forced fabric that never crosses a limit."
 
 import pytest
 import torch
+from random_fabrics import jacobians
 
 import torchfabrics as tf
 from torchfabrics.components import (
@@ -95,7 +96,7 @@ def test_limit_margins_values_and_errors():
     with pytest.raises(ValueError, match="q is outside the limits"):
         margins(torch.tensor([[0.5, 0.25], [2.5, 0.5]], dtype=D))
     with pytest.raises(ValueError, match=r"q must have shape \(B, 2\)"):
-        margins.jacobians(torch.zeros(1, 3, dtype=D), torch.zeros(1, 3, dtype=D))
+        jacobians(margins, torch.zeros(1, 3, dtype=D), torch.zeros(1, 3, dtype=D))
 
 
 def test_a_start_state_outside_the_limits_is_rejected_by_the_fabric():

@@ -4,6 +4,7 @@ import math
 
 import pytest
 import torch
+from random_fabrics import jacobians
 
 import torchfabrics as tf
 from torchfabrics.components import BaseInertia, FloorAvoidance, FloorLifting, FloorWeight, LiftGeometry, PlaneDistance
@@ -30,7 +31,7 @@ def test_plane_distance_jacobians_match_autograd_through_an_arm():
     q, qd = torch.randn(5, 3, dtype=D), torch.randn(5, 3, dtype=D)
     unit = normal / normal.square().sum().sqrt()
     reference = lambda q_: (points(q_).reshape(5, 6, 2) * unit).sum(-1) - offset  # noqa: E731
-    x, J, Jdqd = heights.jacobians(q, qd)
+    x, J, Jdqd = jacobians(heights, q, qd)
     xa, Ja, Jdqda = tf.autograd_jacobians(reference, q, qd)
     assert J.shape == (5, 6, 3) and Jdqd.shape == (5, 6)
     for got, want in ((x, xa), (J, Ja), (Jdqd, Jdqda)):

@@ -3,6 +3,7 @@ and homogeneity, and that it makes a point descend onto the goal from above."""
 
 import pytest
 import torch
+from random_fabrics import jacobians
 
 import torchfabrics as tf
 from torchfabrics.components import BaseInertia, GoalShaping, HorizontalGate
@@ -31,7 +32,7 @@ def test_leaf_terms_on_the_goal_offset():
     leaf = GoalShaping(hand, lam=2.0, sigma=0.3)
     torch.manual_seed(1)
     q, qd, goal = torch.randn(5, 2, dtype=D), torch.randn(5, 2, dtype=D), torch.randn(5, 2, dtype=D)
-    x, J, Jdqd = leaf.map.evaluate(q, qd, {"goal": goal})
+    x, J, Jdqd = jacobians(leaf.map, q, qd, goal=goal)
     assert torch.allclose(x, q - goal, atol=TIGHT) and torch.equal(Jdqd, torch.zeros_like(Jdqd))
     h2 = leaf.geometry(x, qd)
     assert torch.allclose(-h2, qd.square().sum(-1, keepdim=True) * (goal - q), atol=TIGHT)  # |xd|^2 (x_g - x)
@@ -68,6 +69,4 @@ def test_bad_input_is_rejected():
     leaf = GoalShaping(tf.Identity(), name="target")
     assert leaf.map.inputs == ("target",)
     with pytest.raises(ValueError, match=r"target must have shape \(1, 2\)"):
-        leaf.map.evaluate(
-            torch.zeros(1, 2, dtype=D), torch.zeros(1, 2, dtype=D), {"target": torch.zeros(1, 3, dtype=D)}
-        )
+        jacobians(leaf.map, torch.zeros(1, 2, dtype=D), torch.zeros(1, 2, dtype=D), target=torch.zeros(1, 3, dtype=D))

@@ -3,6 +3,7 @@ points inside, and a forced fabric whose particles never enter the obstacle."""
 
 import pytest
 import torch
+from random_fabrics import jacobians
 
 import torchfabrics as tf
 from torchfabrics.components import BaseInertia, GoalOffset, SphereDistance, SphereObstacles, Spheres, attractor
@@ -71,7 +72,7 @@ def test_masked_spheres_contribute_exactly_zero():
         torch.tensor([[True, False], [True, False]]),
     )
     assert torch.equal(fab(q, qd, obstacles=padded), fab(q, qd, obstacles=real))
-    x, J, Jdqd = fab.leaves[1].map.jacobians(q, qd, obstacles=padded)
+    x, J, Jdqd = jacobians(fab.leaves[1].map, q, qd, obstacles=padded)
     pad = torch.tensor([False, True, False, True])  # (P, K) = (elbow, hand) x (real, pad), flattened
     assert torch.equal(x[:, pad], torch.ones(2, 2, dtype=D))
     assert torch.equal(J[:, pad], torch.zeros(2, 2, 2, dtype=D)) and torch.equal(

@@ -4,10 +4,12 @@ through a fabric step equal finite differences (gradcheck)."""
 
 import pytest
 import torch
-from random_fabrics import D, SineMap, SineMetric, potential_geometry, quadratic_generator
+from random_fabrics import D, SineMap, SineMetric, jacobians, potential_geometry, quadratic_generator
 
 import torchfabrics as tf
 from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, Spheres, attractor
+from torchfabrics.jacobian import assemble
+from torchfabrics.maps import Context
 
 TIGHT = 1e-12  # float64, same formulas evaluated on different batch layouts
 
@@ -78,8 +80,8 @@ def test_info_recomposes_the_output_and_respects_the_damping_bound():
     force_accel = torch.linalg.solve(info.M, info.force.unsqueeze(-1)).squeeze(-1)
     assert float((info.accel_forced + info.h + force_accel).abs().max()) < 1e-10
     assert bool((info.beta - torch.relu(info.alpha_ex - info.alpha_le) >= 0.01 - TIGHT).all())
-    cache: dict = {}
-    He = sum(leaf.pulled(q, qd, inputs, cache)[3] for leaf in fabric.leaves)
+    ctx = Context(q, qd, inputs)
+    He = sum(leaf.terms(ctx).energy for leaf in fabric.leaves)
     assert float((info.energy - He).abs().max()) < TIGHT
     assert float((info.potential - fabric.forcing[0].potential(q - inputs["goal"])).abs().max()) < 1e-10
 
@@ -92,12 +94,14 @@ def test_no_grad_and_grad_modes_agree():
     assert torch.equal(a, fabric(q, qd, **inputs))
 
 
-def test_leaf_pulled_equals_the_root_assembly():
+def test_leaf_terms_pulled_back_equal_the_dense_pullback():
     g = torch.Generator().manual_seed(4)
     leaf = tf.Leaf(SineMap(3, 4, g), SineMetric(4, g), quadratic_generator(4, g))
     q, qd = torch.randn(6, 3, generator=g, dtype=D), torch.randn(6, 3, generator=g, dtype=D)
-    M, fh, fe, _ = leaf.pulled(q, qd, {}, {})
-    x, J, Jdqd = leaf.map.jacobians(q, qd)
+    terms = leaf.terms(Context(q, qd, {}))
+    M, F = assemble([(terms.J, terms.metric, torch.stack([terms.f_h, terms.f_e], -1))], 3)
+    fh, fe = F[..., 0], F[..., 1]
+    x, J, Jdqd = jacobians(leaf.map, q, qd)
     xd = (J @ qd.unsqueeze(-1)).squeeze(-1)
     Me, f, _ = leaf.energy(x, xd)
     assert float((M - J.mT @ Me @ J).abs().max()) < TIGHT
@@ -133,3 +137,18 @@ def test_fourteen_particles_reach_the_goal_around_an_obstacle():
     qs, _ = tf.rollout(fabric, q, qd, dt=0.01, steps=1600, goal=goal, obstacles=obstacles)
     assert float((qs[:, -1] - goal).abs().max()) < 1e-6
     assert float((torch.sqrt((qs * qs).sum(-1)) - 1).min()) > 0  # never inside the obstacle
+
+
+def test_batch_one_inputs_broadcast_to_the_batch():
+    """A (1, 2) goal and batch-1 obstacles for a batch of 8 equal the expanded inputs, in the fabric and a rollout;
+    any other batch size is refused with the argument's name."""
+    fabric = point_mass_fabric()
+    q, qd, inputs = scene(8, seed=5)
+    obstacles = inputs["obstacles"]
+    one = {"goal": inputs["goal"][:1], "obstacles": Spheres(obstacles.centers[:1], obstacles.radii[:1])}
+    assert torch.equal(fabric(q, qd, **one), fabric(q, qd, **inputs))
+    rollouts = [tf.rollout(fabric, q, qd, 0.05, 5, **given) for given in (one, inputs)]
+    for a, b in zip(*rollouts, strict=True):
+        assert torch.equal(a, b)
+    with pytest.raises(ValueError, match="goal must have shape"):
+        fabric(q, qd, goal=inputs["goal"][:2], obstacles=inputs["obstacles"])

@@ -6,7 +6,7 @@ import math
 
 import pytest
 import torch
-from random_fabrics import D, load_example, randers, random_metric
+from random_fabrics import D, jacobians, load_example, randers, random_metric
 
 import torchfabrics as tf
 from torchfabrics.components import (
@@ -109,7 +109,7 @@ def test_flat_polar_geometry_moves_linearly_in_polar_coordinates():
     fabric = tf.Fabric([tf.Leaf(polar, tf.Euclidean(), tf.Flat())])
     q, qd = polar_state(seed=4)
     qd = 0.2 * qd
-    x0, J, _ = polar.jacobians(q, qd)
+    x0, J, _ = jacobians(polar, q, qd)
     xd0 = (J @ qd.unsqueeze(-1)).squeeze(-1)
     qs, _ = tf.rollout(fabric.geometry, q, qd, dt=0.01, steps=100)
     assert float((polar(qs[:, -1]) - (x0 + xd0)).abs().max()) < 1e-9

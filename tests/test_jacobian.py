@@ -9,12 +9,14 @@ float64: the two computations differ only by rounding (relative 1e-10 leaves ~1e
 
 import pytest
 import torch
-from random_fabrics import D, SineMap, SineMetric
+from random_fabrics import D, SineMap, SineMetric, jacobians
 
 import torchfabrics as tf
 from torchfabrics.components import (
     GoalOffset,
     LimitMargins,
+    PlaneDistance,
+    Polar,
     SelfCollisionDistance,
     SphereDistance,
     Spheres,
@@ -28,6 +30,7 @@ from torchfabrics.jacobian import (
     assemble,
     full_metric,
 )
+from torchfabrics.maps import Context
 from torchfabrics.robots import PlanarArm, load_panda
 
 REL = 1e-10
@@ -79,27 +82,38 @@ def maps_and_states():
         ("panda spheres", SphereDistance(robot.collision_points(), 3, s.radii), q, qd, {"obstacles": spheres}),
         ("panda self-collision", SelfCollisionDistance(robot.collision_points(), s.radii, s.pairs), q, qd, {}),
         ("sine map", SineMap(3, 4, g) @ tf.Identity(), q2.new_ones(6, 3), qd2.new_ones(6, 3), {}),
+        ("polar", Polar(center=(-5.0, 0.5)), q2, qd2, {}),
+        ("floor heights", PlaneDistance(arm.link_points(2), normal=(0.3, 1.0)), qa, qd2.new_ones(6, 3), {}),
+        ("planar joints", arm.joint_points(), qa, qd2.new_ones(6, 3), {}),
+        ("planar-arm segments", arm.link_segments(), qa, qd2.new_ones(6, 3), {"obstacles": far}),
+        ("panda floor", PlaneDistance(robot.collision_points(), offset=-1.0, dim=3), q, qd, {}),
     ]
 
 
 @pytest.mark.parametrize("case", maps_and_states(), ids=lambda c: c[0])
-def test_linearize_equals_the_dense_jacobians(case):
+def test_every_structured_linearize_matches_autograd(case):
+    """``tf.check_map``: x, xd, Jdot qd, J, J v and the structured pullbacks equal forward-mode autograd."""
     name, map_, q, qd, inputs = case
-    x, J, Jdqd = map_.jacobians(q, qd, **inputs)
-    lin = map_.linearize(q, qd, inputs, {})
-    close(lin.x, x, f"{name} x")
-    close(lin.xd, (J @ qd.unsqueeze(-1)).squeeze(-1), f"{name} xd")
-    close(lin.Jdqd, Jdqd, f"{name} Jdot qd")
-    close(lin.J.dense(), J, f"{name} J")
-    v = torch.randn(q.shape, generator=torch.Generator().manual_seed(2), dtype=D)
-    close(lin.J.apply(v), (J @ v.unsqueeze(-1)).squeeze(-1), f"{name} J v")
+    assert tf.check_map(map_, q, qd, **inputs) < 1e-8, name
+
+
+def test_check_map_reports_a_wrong_curvature():
+    class Wrong(SineMap):
+        def linearize(self, ctx):
+            lin = super().linearize(ctx)
+            return lin._replace(Jdqd=lin.Jdqd * (1 + 1e-6))  # a 1e-6 relative error in Jdot qd
+
+    g = torch.Generator().manual_seed(9)
+    q, qd = torch.randn(4, 3, generator=g, dtype=D), torch.randn(4, 3, generator=g, dtype=D)
+    with pytest.raises(AssertionError, match="Wrong.linearize: Jdqd differs from autograd"):
+        tf.check_map(Wrong(3, 2, g), q, qd)
 
 
 @pytest.mark.parametrize("case", maps_and_states(), ids=lambda c: c[0])
 def test_structured_pullbacks_equal_dense_pullbacks(case):
     """J^T M J and J^T F along the structured J, for diagonal, full and no metric; ``assemble`` of one term."""
     name, map_, q, qd, inputs = case
-    J = map_.linearize(q, qd, inputs, {}).J
+    J = tf.linearize(map_, q, qd, **inputs).J
     Jd = J.dense()
     B, m, n = Jd.shape
     g = torch.Generator().manual_seed(3)
@@ -152,7 +166,7 @@ def star_root(fabric: tf.Fabric, q, qd, inputs):
     F = torch.zeros(q.shape[0], n, 3, dtype=D)
     mv = lambda A, v: (A @ v.unsqueeze(-1)).squeeze(-1)  # noqa: E731
     for leaf in fabric.leaves:
-        x, J, Jdqd = leaf.map.jacobians(q, qd, **{k: inputs[k] for k in leaf.map.inputs})
+        x, J, Jdqd = jacobians(leaf.map, q, qd, **{k: inputs[k] for k in leaf.map.inputs})
         xd = mv(J, qd)
         Me, fe, _ = leaf.energy(x, xd)
         Me = torch.diag_embed(Me) if Me.ndim == 2 else Me
@@ -161,7 +175,7 @@ def star_root(fabric: tf.Fabric, q, qd, inputs):
         F[..., 0] += mv(J.mT, mv(Me, h2 + Jdqd))
         F[..., 1] += mv(J.mT, fe + mv(Me, Jdqd))
     for term in fabric.forcing:
-        x, J, _ = term.map.jacobians(q, qd, **{k: inputs[k] for k in term.map.inputs})
+        x, J, _ = jacobians(term.map, q, qd, **{k: inputs[k] for k in term.map.inputs})
         F[..., 2] += mv(J.mT, term.potential.gradient(x))
     return M, F
 
@@ -186,7 +200,7 @@ def test_point_mass_fabric_tree_equals_star():
         "obstacles": Spheres(centers, 0.3 * torch.ones(B, 3, dtype=D)),
     }
     fabric = point_mass_fabric()
-    M, F, *_ = fabric._pull(q, qd, inputs, {}, False)
+    M, F, *_ = fabric._pull(Context(q, qd, inputs), False)
     M_star, F_star = star_root(fabric, q, qd, inputs)
     close(M, M_star, "point mass M")
     close(F, F_star, "point mass [f_h, f_e, force]")
@@ -203,7 +217,7 @@ def test_panda_fabric_tree_equals_star():
     extra = tf.Leaf(SineMap(3, 4, g) @ robot.end_effector(), SineMetric(4, g))
     fabric = tf.Fabric([*fabric.leaves, extra], list(fabric.forcing), fabric.damping, fabric.speed)
     inputs = {"goal": torch.tensor([[0.45, 0.2, 0.4]], dtype=D).expand(q.shape[0], 3), "obstacles": spheres}
-    M, F, *_ = fabric._pull(q, qd, inputs, {}, False)
+    M, F, *_ = fabric._pull(Context(q, qd, inputs), False)
     M_star, F_star = star_root(fabric, q, qd, inputs)
     close(M, M_star, "panda M")
     close(F, F_star, "panda [f_h, f_e, force]")

@@ -46,8 +46,7 @@ def barrier_velocities(fabric: tf.Fabric, q, qd, obstacles) -> torch.Tensor:
     """The distance-space velocities (B, m) of the limit and obstacle barriers at (q, qd)."""
     xds = []
     for leaf in (fabric.leaves[1], fabric.leaves[2]):
-        _, J, _ = leaf.map.evaluate(q, qd, {"obstacles": obstacles}, None)
-        xds.append((J @ qd.unsqueeze(-1)).squeeze(-1))
+        xds.append(tf.linearize(leaf.map, q, qd, obstacles=obstacles).xd)
     return torch.cat(xds, -1)
 
 
@@ -260,7 +259,7 @@ def test_bad_input_raises():
     with pytest.raises(ValueError, match="gain"):
         layer(q, qd, goal=goal, gain=-gain, obstacles=obstacles)
     with pytest.raises(ValueError, match="gain must have shape"):
-        layer(q, qd, goal=goal, gain=gain[:1], obstacles=obstacles)
+        layer(q, qd, goal=goal, gain=torch.cat([gain, gain]), obstacles=obstacles)  # batch 1 broadcasts, 4 rows do not
     with pytest.raises(ValueError, match="qd must have shape"):
         layer(q, qd[:, :1], goal=goal, gain=gain, obstacles=obstacles)
     assert layer.inputs == ("gain", "goal", "obstacles")

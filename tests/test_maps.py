@@ -3,7 +3,7 @@ rule, the Jacobians by autograd equal hand-derived ones, and a shared map is eva
 
 import pytest
 import torch
-from random_fabrics import D, SineMap
+from random_fabrics import D, SineMap, jacobians
 
 import torchfabrics as tf
 from torchfabrics import autograd_jacobians
@@ -14,7 +14,7 @@ TIGHT = 1e-12  # float64 agreement of two exact formulas for the same derivative
 
 
 def assert_matches_autograd(map_, q, qd, **inputs):
-    x, J, Jdqd = map_.jacobians(q, qd, **inputs)
+    x, J, Jdqd = jacobians(map_, q, qd, **inputs)
     xa, Ja, Jdqda = autograd_jacobians(lambda q_: map_(q_, **inputs), q, qd)
     for name, got, want in (("x", x, xa), ("J", J, Ja), ("Jdot qd", Jdqd, Jdqda)):
         err = float((got - want).abs().max())
@@ -89,9 +89,9 @@ def test_shared_map_is_evaluated_once_per_fabric_call():
     class Counting(SineMap):
         calls = 0
 
-        def jacobians(self, q, qd):
+        def linearize(self, ctx):
             Counting.calls += 1
-            return super().jacobians(q, qd)
+            return super().linearize(ctx)
 
     shared = Counting(2, 2, torch.Generator().manual_seed(6))
     energy = tf.Riemannian(lambda x: torch.eye(2, dtype=x.dtype).expand(*x.shape[:-1], 2, 2))
@@ -106,4 +106,4 @@ def test_shared_map_is_evaluated_once_per_fabric_call():
 @pytest.mark.parametrize("bad", [torch.zeros(4, 2, dtype=D), torch.tensor([[0.5, 0.0], [-0.5, 0.0]], dtype=D)])
 def test_polar_rejects_the_center(bad):
     with pytest.raises(ValueError, match="polar center"):
-        Polar(center=tuple(bad[-1].tolist())).jacobians(bad, torch.ones_like(bad))
+        jacobians(Polar(center=tuple(bad[-1].tolist())), bad, torch.ones_like(bad))

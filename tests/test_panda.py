@@ -11,11 +11,12 @@ from pathlib import Path
 import pytest
 import tomllib
 import torch
+from random_fabrics import jacobians
 
 import torchfabrics as tf
 from torchfabrics import autograd_jacobians
 from torchfabrics.components import BaseInertia, JointLimits, SelfCollisionDistance, SphereDistance, Spheres
-from torchfabrics.maps import Function
+from torchfabrics.maps import Context, Function
 from torchfabrics.robots import PANDA_READY, load_panda, load_spheres
 
 ROOT = Path(__file__).resolve().parents[1]
@@ -82,23 +83,29 @@ def test_kinematics_equal_autograd_and_pytorch_kinematics(panda):
     q = random_q(panda, 6, seed=1)
     qd = torch.randn(6, 7, dtype=torch.float64, generator=torch.Generator().manual_seed(2))
     spheres = panda.collision_points()
-    for ours, ref in zip(spheres.jacobians(q, qd), autograd_jacobians(spheres, q, qd), strict=True):
+    for ours, ref in zip(jacobians(spheres, q, qd), autograd_jacobians(spheres, q, qd), strict=True):
         torch.testing.assert_close(ours, ref, rtol=0, atol=1e-12)
     # pk rounds the URDF's +-pi/2 origin angles to float32: frames agree to ~1e-7 m (tolerance 1e-6)
     serial = panda.pk_chain.to(dtype=torch.float64)
-    x, J, _ = panda.end_effector().jacobians(q, qd)
+    x, J, _ = jacobians(panda.end_effector(), q, qd)
     torch.testing.assert_close(x, serial.forward_kinematics(q).get_matrix()[:, :3, 3], rtol=0, atol=1e-6)
     torch.testing.assert_close(J, serial.jacobian(q)[:, :3], rtol=0, atol=1e-6)
 
 
 def test_shared_motion_equals_separate_calls(panda):
-    """Point maps of one chain share its motion through the fabric cache; results equal separate calls."""
+    """Point maps of one chain share its motion through the evaluation context; results equal separate calls."""
     q = random_q(panda, 3, seed=3)
     qd = torch.randn(3, 7, dtype=torch.float64)
-    spheres, tcp, cache = panda.collision_points(), panda.end_effector(), {}
-    shared = spheres.evaluate(q, qd, {}, cache) + tcp.evaluate(q, qd, {}, cache)
-    assert ("motion", id(panda.chain)) in cache
-    for a, b in zip(shared, spheres.jacobians(q, qd) + tcp.jacobians(q, qd), strict=True):
+    spheres, tcp, ctx = panda.collision_points(), panda.end_effector(), Context(q, qd, {})
+    calls = []
+    motion = panda.chain.motion
+    panda.chain.motion = lambda *state: calls.append(1) or motion(*state)
+    try:
+        shared = [(lin.x, lin.J.dense(), lin.Jdqd) for lin in (ctx(spheres), ctx(tcp))]
+    finally:
+        del panda.chain.motion
+    assert len(calls) == 1
+    for a, b in zip(shared[0] + shared[1], jacobians(spheres, q, qd) + jacobians(tcp, q, qd), strict=True):
         assert torch.equal(a, b)
 
 
@@ -145,14 +152,14 @@ def test_self_collision_map_equals_autograd(panda):
     spheres, radii, pairs = panda.collision_points(), panda.sphere_radii, panda.self_collision_pairs
     fast = SelfCollisionDistance(spheres, radii, pairs)
     generic = SelfCollisionDistance(Function(spheres.forward), radii, pairs)  # autograd point Jacobians
-    x, J, Jdqd = fast.jacobians(q, qd)
+    x, J, Jdqd = jacobians(fast, q, qd)
     assert J.shape == (5, pairs.shape[0], 7)
     c = spheres(q).view(5, -1, 3)
     direct = (c[:, pairs[:, 0]] - c[:, pairs[:, 1]]).norm(dim=-1) / radii[pairs].sum(-1) - 1
     torch.testing.assert_close(x, direct, rtol=0, atol=1e-14)
     for ours, ref in zip((x, J, Jdqd), autograd_jacobians(fast, q, qd), strict=True):
         torch.testing.assert_close(ours, ref, rtol=0, atol=1e-12)
-    for ours, ref in zip((x, J, Jdqd), generic.jacobians(q, qd), strict=True):
+    for ours, ref in zip((x, J, Jdqd), jacobians(generic, q, qd), strict=True):
         torch.testing.assert_close(ours, ref, rtol=0, atol=1e-12)
 
 
@@ -164,7 +171,7 @@ def test_sphere_distance_with_point_radii(panda):
     centers = torch.tensor([[0.6, 0.3, 0.3], [0.1, -0.5, 0.5]], dtype=torch.float64).expand(B, 2, 3)
     obstacles = Spheres(centers, torch.full((B, 2), 0.08, dtype=torch.float64))
     dist = SphereDistance(panda.collision_points(), dim=3, radii=panda.sphere_radii)
-    x, J, Jdqd = dist.jacobians(q, qd, obstacles)
+    x, J, Jdqd = jacobians(dist, q, qd, obstacles=obstacles)
     c = panda.collision_points()(q).view(B, -1, 1, 3)
     direct = (c - obstacles.centers[:, None]).norm(dim=-1) / (0.08 + panda.sphere_radii[:, None]) - 1
     torch.testing.assert_close(x, direct.flatten(1), rtol=0, atol=1e-14)
@@ -187,7 +194,7 @@ def test_shipped_files_are_packaged():
     ]
     globs = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
     for name in names:
-        assert any(fnmatch.fnmatch(f"assets/{name}", g) for g in globs["torchfabrics.robots"])
+        assert any(fnmatch.fnmatch(name, g) for g in globs["torchfabrics.robots.assets"])
 
 
 def test_bad_input_raises(panda, tmp_path):

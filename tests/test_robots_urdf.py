@@ -6,6 +6,7 @@ import math
 import pytest
 import pytorch_kinematics as pk
 import torch
+from random_fabrics import jacobians
 
 from torchfabrics import autograd_jacobians
 from torchfabrics.robots import chain_from_urdf, load_urdf
@@ -66,7 +67,7 @@ def test_mixed_chain_structure(mixed):
 def test_link_points_equal_autograd(mixed_points):
     """Analytic x, J, Jdot qd == nested forward-mode AD of the same FK (float64: agreement to rounding)."""
     q, qd = random_state(4)
-    x, J, Jdqd = mixed_points.jacobians(q, qd)
+    x, J, Jdqd = jacobians(mixed_points, q, qd)
     xa, Ja, Jdqda = autograd_jacobians(mixed_points, q, qd)
     assert J.shape == (6, 24, 4) and Jdqd.shape == (6, 24)
     torch.testing.assert_close(x, xa, rtol=0, atol=1e-13)
@@ -79,14 +80,14 @@ def test_jdot_qd_is_second_derivative_along_path(mixed_points):
     q, qd = random_state(4, seed=3)
     h = 1e-3
     fd = (mixed_points(q + h * qd) - 2 * mixed_points(q) + mixed_points(q - h * qd)) / h**2
-    torch.testing.assert_close(mixed_points.jacobians(q, qd)[2], fd, rtol=0, atol=1e-5)
+    torch.testing.assert_close(jacobians(mixed_points, q, qd)[2], fd, rtol=0, atol=1e-5)
 
 
 def test_batched_equals_per_sample(mixed_points):
     q, qd = random_state(4, B=5, seed=1)
-    x, J, Jdqd = mixed_points.jacobians(q, qd)
+    x, J, Jdqd = jacobians(mixed_points, q, qd)
     for b in range(5):
-        xb, Jb, Jdqdb = mixed_points.jacobians(q[b : b + 1], qd[b : b + 1])
+        xb, Jb, Jdqdb = jacobians(mixed_points, q[b : b + 1], qd[b : b + 1])
         torch.testing.assert_close(x[b : b + 1], xb, rtol=0, atol=1e-14)
         torch.testing.assert_close(J[b : b + 1], Jb, rtol=0, atol=1e-14)
         torch.testing.assert_close(Jdqd[b : b + 1], Jdqdb, rtol=0, atol=1e-14)
@@ -95,8 +96,8 @@ def test_batched_equals_per_sample(mixed_points):
 def test_large_batch_path_equals_small(mixed_points):
     """From B = 256 the cross products switch to the component formula (faster there): same numbers."""
     q, qd = random_state(4, B=300, seed=6)
-    big = mixed_points.jacobians(q, qd)
-    small = [torch.cat(parts) for parts in zip(*(mixed_points.jacobians(q[k : k + 100], qd[k : k + 100])
+    big = jacobians(mixed_points, q, qd)
+    small = [torch.cat(parts) for parts in zip(*(jacobians(mixed_points, q[k : k + 100], qd[k : k + 100])
                                                 for k in range(0, 300, 100)), strict=True)]  # fmt: skip
     for a, b in zip(big, small, strict=True):
         torch.testing.assert_close(a, b, rtol=0, atol=1e-13)
@@ -118,7 +119,7 @@ def test_jacobian_equals_pytorch_kinematics(mixed):
     """Linear rows of pk's geometric Jacobian at the tool == our end-point Jacobian (tolerance as above)."""
     serial = pk.build_serial_chain_from_urdf(MIXED_URDF, "tool").to(dtype=torch.float64)
     q, qd = random_state(4, B=4, seed=4)
-    _, J, _ = mixed.points(["tool"], [[0.0, 0.0, 0.0]]).jacobians(q, qd)
+    _, J, _ = jacobians(mixed.points(["tool"], [[0.0, 0.0, 0.0]]), q, qd)
     torch.testing.assert_close(J, serial.jacobian(q)[:, :3], rtol=0, atol=2e-6)
 
 
@@ -128,7 +129,7 @@ def test_gradients_through_jacobians(mixed):
     q, qd = random_state(4, B=2, seed=5)
 
     def outputs(q, qd):
-        x, J, Jdqd = pts.jacobians(q, qd)
+        x, J, Jdqd = jacobians(pts, q, qd)
         return x, J, Jdqd
 
     assert torch.autograd.gradcheck(outputs, (q.requires_grad_(), qd.requires_grad_()))
@@ -136,9 +137,9 @@ def test_gradients_through_jacobians(mixed):
 
 def test_float32_follows_input(mixed_points):
     q, qd = random_state(4)
-    x32, J32, Jdqd32 = mixed_points.jacobians(q.float(), qd.float())
+    x32, J32, Jdqd32 = jacobians(mixed_points, q.float(), qd.float())
     assert x32.dtype == J32.dtype == Jdqd32.dtype == torch.float32
-    x, J, Jdqd = mixed_points.jacobians(q, qd)
+    x, J, Jdqd = jacobians(mixed_points, q, qd)
     # float32 rounding through ~4 chained transforms and products: relative error ~1e-6 of values ~1
     torch.testing.assert_close(Jdqd32.double(), Jdqd, rtol=0, atol=1e-4)
     torch.testing.assert_close(J32.double(), J, rtol=0, atol=1e-5)
@@ -201,11 +202,11 @@ def test_wrong_state_shapes_raise(mixed_points):
     with pytest.raises(ValueError, match=r"q must have shape \(B, 4\).*add a batch dimension"):
         mixed_points(q[0])
     with pytest.raises(ValueError, match=r"q must have shape \(B, 4\)"):
-        mixed_points.jacobians(q[:, :3], qd[:, :3])
+        jacobians(mixed_points, q[:, :3], qd[:, :3])
     with pytest.raises(ValueError, match=r"qd must have shape \(6, 4\)"):
-        mixed_points.jacobians(q, qd[:2])
+        jacobians(mixed_points, q, qd[:2])
     with pytest.raises(TypeError, match="qd must have dtype torch.float64"):
-        mixed_points.jacobians(q, qd.float())
+        jacobians(mixed_points, q, qd.float())
 
 
 def test_load_urdf_file_and_errors(tmp_path):

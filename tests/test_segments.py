@@ -5,6 +5,7 @@ and PlanarArm-v0 measures and keeps the true link clearance (no link enters a ci
 import numpy as np
 import pytest
 import torch
+from random_fabrics import jacobians
 
 import torchfabrics as tf
 from torchfabrics import autograd_jacobians
@@ -72,13 +73,13 @@ def test_segment_distance_matches_autograd_inside_and_at_the_ends():
     c = 0.3 / 0.6 * float(obstacles.radii[obstacles.active].min())
     cases = ((ARM.link_segments(), obstacles), (ARM.link_segments(radii=(c, 0.5 * c, c)), capsules))
     for m, obs in cases:
-        x, J, Jdqd = m.jacobians(q, qd, obstacles=obs)
+        x, J, Jdqd = jacobians(m, q, qd, obstacles=obs)
         xa, Ja, Jdqda = autograd_jacobians(lambda q_: m(q_, obstacles=obs), q, qd)  # noqa: B023
         assert float((x - xa).abs().max()) == 0.0
         for got, want in ((J, Ja), (Jdqd, Jdqda)):
             assert float((got - want).abs().max()) < 1e-12 * float(want.abs().max())  # measured ~1e-15 relative
     # the rows are the segment-circle pairs in (link, circle) order; masked circles give exactly 1, 0, 0
-    x, J, Jdqd = ARM.link_segments().jacobians(q, qd, obstacles=obstacles)
+    x, J, Jdqd = jacobians(ARM.link_segments(), q, qd, obstacles=obstacles)
     pad = ~obstacles.active[:, None].expand(-1, 3, -1).flatten(1)  # (B, 3 K)
     assert torch.equal(x[pad], torch.ones_like(x[pad])) and not bool(J[pad].any()) and not bool(Jdqd[pad].any())
     nearest = x.view(*pad.shape[:1], 3, -1).amin(1)[obstacles.active]  # each circle's nearest link: rho = r / 0.6
@@ -96,7 +97,7 @@ def test_general_segments_in_3d_match_autograd():
     gaps = segment_gaps(v[:, [0, 2]], v[:, [2, 1]], centers, zero, every)  # (B, 2, 4): segment centre distances
     obstacles = Spheres(centers, 0.5 * gaps.amin(1))
     m = SegmentDistance(tf.Identity(), segments=[[0, 2], [2, 1]], dim=3)
-    x, J, Jdqd = m.jacobians(q, qd, obstacles=obstacles)
+    x, J, Jdqd = jacobians(m, q, qd, obstacles=obstacles)
     xa, Ja, Jdqda = autograd_jacobians(lambda q_: m(q_, obstacles=obstacles), q, qd)
     assert float((x - xa).abs().max()) == 0.0
     assert float((J - Ja).abs().max()) < 1e-12 * float(Ja.abs().max())
@@ -110,10 +111,10 @@ def test_general_segments_in_3d_match_autograd():
 def test_batched_equals_per_sample():
     q, qd, obstacles = scene(B=8, seed=2)
     m = ARM.link_segments()
-    x, J, Jdqd = m.jacobians(q, qd, obstacles=obstacles)
+    x, J, Jdqd = jacobians(m, q, qd, obstacles=obstacles)
     for b in range(8):
         one = Spheres(obstacles.centers[b : b + 1], obstacles.radii[b : b + 1], obstacles.mask[b : b + 1])
-        xb, Jb, Jdqdb = m.jacobians(q[b : b + 1], qd[b : b + 1], obstacles=one)
+        xb, Jb, Jdqdb = jacobians(m, q[b : b + 1], qd[b : b + 1], obstacles=one)
         for got, want in ((xb, x[b : b + 1]), (Jb, J[b : b + 1]), (Jdqdb, Jdqd[b : b + 1])):
             assert torch.allclose(got, want, rtol=1e-14, atol=1e-14)
 

@@ -9,6 +9,7 @@ from random_fabrics import (
     SineMap,
     SineMetric,
     SoftDistance,
+    jacobians,
     load_example,
     potential_geometry,
     quadratic_generator,
@@ -30,7 +31,7 @@ def states(B, n, seed, scale=1.0):
 
 def leaf_energized_accel(leaf: tf.Leaf, q, qd):
     """Energize the leaf's geometry with its own energy in the leaf (eq. 42), then pull back: qdd (B, n)."""
-    x, J, Jdqd = leaf.map.jacobians(q, qd)
+    x, J, Jdqd = jacobians(leaf.map, q, qd)
     xd = mv(J, qd)
     Me, fe, _ = leaf.energy(x, xd)
     energized = tf.Spec(Me, mv(Me, leaf.geometry(x, xd))).energize(tf.Spec(Me, fe), xd)
@@ -52,7 +53,7 @@ def test_energization_commutes_with_pullback_for_random_full_rank_maps():
     q, qd = states(24, 3, seed=1)
     for energy in (tf.Riemannian(random_metric(3, g)), randers(3, g)):
         leaf = tf.Leaf(SineMap(3, 3, g, bend=0.3), energy, quadratic_generator(3, g))
-        _, J, _ = leaf.map.jacobians(q, qd)
+        _, J, _ = jacobians(leaf.map, q, qd)
         assert float(torch.linalg.svdvals(J).min()) > 1e-2  # full rank, so the theorem applies
         root = tf.Fabric([leaf])(q, qd)
         assert float((root - leaf_energized_accel(leaf, q, qd)).abs().max()) < 1e-9 * float(root.abs().max())
@@ -65,7 +66,7 @@ def test_euler_lagrange_commutes_with_pullback():
     g = torch.Generator().manual_seed(2)
     phi = SineMap(2, 3, g)
     q, qd = states(10, 2, seed=3)
-    x, J, Jdqd = phi.jacobians(q, qd)
+    x, J, Jdqd = jacobians(phi, q, qd)
     xd = mv(J, qd)
     quartic = tf.Lagrangian(lambda x, v: 0.5 * (1 + x[..., 0] ** 2) * (v * v).sum(-1) + 0.05 * ((x * v).sum(-1)) ** 4)
     for energy in (randers(3, g), quartic):

@@ -5,7 +5,7 @@ from .fabric import Damping, Fabric, FabricInfo, Forcing, Leaf, SpeedControl
 from .geometry import Flat, Generator, Geometry, LagrangianGeometry, PotentialGeometry
 from .integrate import INTEGRATORS, Safety, StepReport, rollout, step
 from .layer import FabricLayer
-from .maps import Compose, Function, Identity, TaskMap, autograd_jacobians
+from .maps import Compose, Function, Identity, TaskMap, autograd_jacobians, check_map, linearize
 from .potential import FunctionPotential, Potential
 from .spec import Spec, energy_alpha
 
@@ -42,7 +42,9 @@ __all__ = [
     "StepReport",
     "TaskMap",
     "autograd_jacobians",
+    "check_map",
     "energy_alpha",
+    "linearize",
     "rollout",
     "step",
 ]

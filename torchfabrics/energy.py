@@ -158,6 +158,8 @@ class DiagonalRiemannian(Energy):
 class Euclidean(Energy):
     """Le = scale/2 |xd|^2: constant metric scale * I, f = 0 (base inertia, eq. 128)."""
 
+    learnable = ("scale",)  # base inertia and posture metric scales (eq. 128); see torchfabrics.parameters
+
     def __init__(self, scale: float = 1.0):
         super().__init__()
         self.scale = check_positive(scale, "scale")

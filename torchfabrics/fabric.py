@@ -18,7 +18,9 @@ rate -(beta - alpha_ex + alpha_Le) qd^T M qd, so the forced system comes to rest
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import torch
 from torch import Tensor, nn
@@ -35,10 +37,29 @@ from .checks import (
 from .energy import Energy
 from .geometry import Geometry
 from .jacobian import Jacobian, add_metrics, assemble
-from .maps import TaskMap
+from .maps import Context, TaskMap
 from .ops import norm, tanh_switch
 from .potential import Potential
-from .spec import dot, mv, safe_ratio, solve
+from .spec import alpha_of, dot, mv, solve
+
+
+class LeafTerms(NamedTuple):
+    """A leaf's spec in its task space (m coordinates); pulled back along ``J`` the forces give the root M, f_h and
+    f_e (eq. 4, 7)."""
+
+    J: Jacobian  # the map's structured Jacobian (B, m, n)
+    metric: Tensor  # Me: (B, m) diagonal or (B, m, m)
+    f_h: Tensor  # (B, m) Me (h2 + Jdot qd): the geometry's force
+    f_e: Tensor  # (B, m) fe + Me Jdot qd: the energy's force
+    energy: Tensor  # (B,) He
+
+
+class ForcingTerms(NamedTuple):
+    """A forcing term in its task space: the root force is J^T ``gradient`` (eq. 8)."""
+
+    J: Jacobian  # (B, m, n)
+    gradient: Tensor  # (B, m) d_x psi
+    potential: Tensor | None  # (B,) psi (None when not asked for)
 
 
 class Leaf(nn.Module):
@@ -57,28 +78,13 @@ class Leaf(nn.Module):
         check_instance(geometry, "geometry", Geometry, optional=True)
         self.map, self.energy, self.geometry = map, energy, geometry
 
-    def spec(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple:
-        """The task-space spec: J (a structured ``Jacobian``), the metric Me ((B, m) diagonal or (B, m, m)), the
-        forces Me (h2 + Jdot qd) and fe + Me Jdot qd (B, m) and He (B,); pulled back they are the root M, f_h
-        and f_e (eq. 4, 7)."""
-        x, xd, Jdqd, J = self.map.linearize(q, qd, inputs, cache)  # (B, m) each and the Jacobian
+    def terms(self, ctx: Context) -> LeafTerms:
+        """The leaf's spec at ``ctx``'s state (its map evaluated once per context)."""
+        x, xd, Jdqd, J = ctx(self.map)  # (B, m) each and the Jacobian
         Me, fe, He = self.energy.terms(x, xd)
         h2 = None if self.geometry is None else self.geometry(x, xd)
         Mk = _times(Me, Jdqd)
-        return J, Me, Mk if h2 is None else _times(Me, h2) + Mk, fe + Mk, He
-
-    def task_terms(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, ...]:
-        """J (B, m, n) and the task-space terms Me J (B, m, n), Me (h2 + Jdot qd) (B, m),
-        fe + Me Jdot qd (B, m) and He (B,); J^T of the first three are the root M, f_h, f_e (eq. 4, 7)."""
-        J, Me, Mh, fe, He = self.spec(q, qd, inputs, cache)
-        J = J.dense()
-        return J, Me.unsqueeze(-1) * J if Me.ndim == 2 else Me @ J, Mh, fe, He
-
-    def pulled(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> tuple[Tensor, ...]:
-        """Root contributions M (B, n, n), f_h (B, n), f_e (B, n) and the energy He (B,)."""
-        J, Me, fh, fe, He = self.spec(q, qd, inputs, cache)
-        M, F = assemble([(J, Me, torch.stack([fh, fe], -1))], q.shape[-1])
-        return M, F[..., 0], F[..., 1], He
+        return LeafTerms(J, Me, Mk if h2 is None else _times(Me, h2) + Mk, fe + Mk, He)
 
 
 class Forcing(nn.Module):
@@ -97,34 +103,20 @@ class Forcing(nn.Module):
         self.map, self.potential, self.gain_input = map, potential, gain_input
         self.inputs = map.inputs + (() if gain_input is None else (gain_input,))
 
-    def spec(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
-        """J (a structured ``Jacobian``), d_x psi (B, m) and, if ``value``, psi (B,) (else None)."""
-        x, _, _, J = self.map.linearize(q, qd, inputs, cache)
-        return (J, *self._gradient(x, inputs, value))
-
-    def task_terms(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
-        """J (B, m, n), d_x psi (B, m) and, if ``value``, psi (B,) (else None)."""
-        J, grad, psi = self.spec(q, qd, inputs, cache, value)
-        return J.dense(), grad, psi
-
-    def _gradient(self, x: Tensor, inputs: dict, value: bool) -> tuple:
-        """d_x psi (B, m) and, if ``value``, psi (B,) (else None)."""
+    def terms(self, ctx: Context, value: bool = False) -> ForcingTerms:
+        """J, d_x psi and, if ``value``, psi at ``ctx``'s state."""
+        x, _, _, J = ctx(self.map)
         psi = None
         if value:
             psi = self.potential(x)
             psi = psi.sum(-1) if self.potential.elementwise else psi
         grad = self.potential.gradient(x)
         if self.gain_input is None:
-            return grad, psi
-        g = check_tensor(inputs[self.gain_input], self.gain_input, (x.shape[0],), like=x)  # (B,)
+            return ForcingTerms(J, grad, psi)
+        g = check_tensor(ctx.inputs[self.gain_input], self.gain_input, (x.shape[0],), like=x)  # (B,)
         if not bool((g >= 0).all()):
             raise ValueError(f"{self.gain_input} (a potential's gain) must be >= 0")
-        return g.unsqueeze(-1) * grad, None if psi is None else g * psi
-
-    def pulled(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
-        """d_q psi (B, n) and, if ``value``, psi (B,) (else None)."""
-        J, g, psi = self.task_terms(q, qd, inputs, cache, value)
-        return mv(J.mT, g), psi
+        return ForcingTerms(J, g.unsqueeze(-1) * grad, None if psi is None else g * psi)
 
 
 class Damping(nn.Module):
@@ -133,6 +125,8 @@ class Damping(nn.Module):
     ``map`` is the space where the switch is measured (e.g. the attractor's goal offset); without a map
     beta = minimum + gain. ``minimum`` > 0 is what makes convergence strict.
     """
+
+    learnable = ("minimum", "gain")  # damping (eq. 118); see torchfabrics.parameters
 
     def __init__(
         self,
@@ -152,10 +146,11 @@ class Damping(nn.Module):
     def inputs(self) -> tuple[str, ...]:
         return () if self.map is None else self.map.inputs
 
-    def forward(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict) -> Tensor:
+    def forward(self, ctx: Context) -> Tensor:
+        """beta (B,) at ``ctx``'s state."""
         if self.map is None:
-            return (self.minimum + self.gain) * torch.ones_like(q[:, 0])  # constants may be learnable tensors
-        x = self.map.linearize(q, qd, inputs, cache).x  # shares the leaves' evaluation of the map
+            return (self.minimum + self.gain) * torch.ones_like(ctx.q[:, 0])  # constants may be learnable tensors
+        x = ctx(self.map).x  # shares the leaves' evaluation of the map
         return self.minimum + self.gain * tanh_switch(norm(x), self.rate, self.radius)
 
 
@@ -165,6 +160,8 @@ class SpeedControl(nn.Module):
     eta = 0.5 (tanh(-rate (Lex - Lex_d) - shift) + 1) (eq. 127): near 1 lets the potential's energy in
     (below the target speed), near 0 keeps Lex constant (above it).
     """
+
+    learnable = ("speed",)  # target execution speed (eq. 127); see torchfabrics.parameters
 
     def __init__(self, speed: float = 2.0, rate: float = 2.0, shift: float = 0.0):
         super().__init__()
@@ -239,28 +236,32 @@ class Fabric(nn.Module):
         self.inputs = tuple(sorted({k for ks in names for k in ks}))
         self._input_set = frozenset(self.inputs)
 
-    def forward(self, q: Tensor, qd: Tensor, return_info: bool = False, **inputs: Tensor):
+    def forward(self, q: Tensor, qd: Tensor, return_info: bool = False, **inputs):
+        """qdd (B, n) at the states q, qd (B, n); with ``return_info`` also a ``FabricInfo``.
+
+        ``inputs``: the per-call inputs ``self.inputs`` by name, each with the batch B first (batch 1 is broadcast).
+        """
         q, qd = check_state(q, qd)
         check_inputs(inputs, self._input_set, "Fabric")
-        cache: dict = {}
+        ctx = Context(q, qd, broadcast_inputs(inputs, q.shape[0]))
         # (B, n, n), (B, n, 3) = [f_h, f_e, d_q psi]; with return_info He, psi (B,) and the barrier terms (B, m)
-        M, F, He, psi, barriers = self._pull(q, qd, inputs, cache, return_info)
+        M, F, He, psi, barriers = self._pull(ctx, return_info)
         sol = solve(M, F[..., ::2])  # (B, n, 2): h, M^-1 d_q psi
         h, accel, force = sol[..., 0], -sol[..., 0] - sol[..., 1], F[..., 2]
         # qd . [M qd, f_h, f_e, h, M^-1 d_q psi, qd] in one product, (B, 6)
         column = qd.unsqueeze(-1)  # (B, n, 1)
         dots = (column.mT @ torch.cat([M @ column, F[..., :2], sol, column], -1)).squeeze(-2)
         qMq, q_fh, q_fe, q_h, q_s, qq = dots.unbind(-1)
-        alpha_le = safe_ratio(q_fh - q_fe, qMq)  # eq. 41 with M h = f_h
+        alpha_le = alpha_of(q_fe - q_fh, qMq)  # eq. 41: qd . (M (-h) + f_e) with M h = f_h
         eta, beta = None, torch.zeros_like(alpha_le)
         if self.speed is None:
             alpha_ex = alpha_le
         else:  # Euclidean execution energy (eq. 106): alpha_ex = -qd . (eta (-h) + (1 - eta) accel) / |qd|^2
             eta = self.speed.switch(0.5 * qq)
-            alpha_ex = safe_ratio(q_h + (1 - eta) * q_s, qq)
+            alpha_ex = alpha_of(-(q_h + (1 - eta) * q_s), qq)
             beta = torch.relu(alpha_ex - alpha_le)
         if self.damping is not None:
-            beta = beta + self.damping(q, qd, inputs, cache)
+            beta = beta + self.damping(ctx)
         qdd = accel + (alpha_ex - beta).unsqueeze(-1) * qd
         if data_checks() and not bool(torch.isfinite(qdd).all()):
             bad = torch.nonzero(~torch.isfinite(qdd).all(-1)).flatten()[:8].tolist()
@@ -276,10 +277,10 @@ class Fabric(nn.Module):
         """The unenergized, unforced root geometry's acceleration -h (B, n) (Prop. 6.2)."""
         q, qd = check_state(q, qd)
         check_inputs(inputs, self._input_set, "Fabric.geometry")
-        M, F, *_ = self._pull(q, qd, inputs, {}, False)
+        M, F, *_ = self._pull(Context(q, qd, broadcast_inputs(inputs, q.shape[0])), False)
         return -solve(M, F[..., 0])
 
-    def _pull(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict, value: bool) -> tuple:
+    def _pull(self, ctx: Context, value: bool) -> tuple:
         """The root metric M (B, n, n), the root forces F = [f_h, f_e, d_q psi] (B, n, 3) and, if ``value``, He and
         psi (B,) and the barrier leaves' distances, rates and energies 1/2 xd_i (Me xd)_i (B, m) each (else None).
 
@@ -287,20 +288,21 @@ class Fabric(nn.Module):
         then each task space is pulled back once along its structured Jacobian (``torchfabrics.jacobian``), the
         dense ones stacked into one product.
         """
+        q = ctx.q
         spaces: dict[int, list] = {}  # id(map) -> [J, metric, f_h, f_e, d_x psi]
         energies, potentials = [], []
         barriers = [[q[:, :0]], [q[:, :0]], [q[:, :0]]]  # distances, rates, energies (m = 0 without barrier leaves)
         for leaf in self.leaves:
-            J, Me, fh, fe, He = leaf.spec(q, qd, inputs, cache)
+            J, Me, fh, fe, He = leaf.terms(ctx)
             space = spaces.setdefault(id(leaf.map), [J, None, None, None, None])
             space[1:4] = add_metrics(space[1], Me), _add(space[2], fh), _add(space[3], fe)
             energies.append(He)
             if value and leaf.barrier:
-                lin = leaf.map.linearize(q, qd, inputs, cache)  # memoised: the evaluation spec used
+                lin = ctx(leaf.map)  # memoised: the evaluation terms() used
                 for parts, v in zip(barriers, (lin.x, lin.xd, 0.5 * lin.xd * _times(Me, lin.xd)), strict=True):
                     parts.append(v)
         for term in self.forcing:
-            J, grad, psi = term.spec(q, qd, inputs, cache, value)
+            J, grad, psi = term.terms(ctx, value)
             space = spaces.setdefault(id(term.map), [J, None, None, None, None])
             space[4] = _add(space[4], grad)
             potentials.append(psi)
@@ -322,3 +324,21 @@ def _times(Me: Tensor, v: Tensor) -> Tensor:
 
 def _add(a: Tensor | None, b: Tensor) -> Tensor:
     return b if a is None else a + b
+
+
+def broadcast_inputs(inputs: dict, batch: int) -> dict:
+    """``inputs`` with every batch-1 tensor (or dataclass of tensors, e.g. ``Spheres``) expanded to ``batch`` rows."""
+    if batch == 1:
+        return inputs
+    return {k: _broadcast(v, batch) for k, v in inputs.items()}
+
+
+def _broadcast(value, batch: int):
+    if isinstance(value, Tensor):
+        return value.expand(batch, *value.shape[1:]) if value.ndim and value.shape[0] == 1 else value
+    if dataclasses.is_dataclass(value) and not isinstance(value, type):
+        fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
+        first = next((v for v in fields.values() if isinstance(v, Tensor)), None)
+        if first is not None and first.ndim and first.shape[0] == 1:
+            return dataclasses.replace(value, **{k: _broadcast(v, batch) for k, v in fields.items()})
+    return value

@@ -51,6 +51,8 @@ class PotentialGeometry(Geometry):
     (the limit and obstacle geometries of eq. 132 and 140).
     """
 
+    learnable = ("gain",)  # geometry gains (eq. 110, 132, 140, 153); see torchfabrics.parameters
+
     def __init__(self, potential: Potential, gain: float = 1.0):
         super().__init__()
         check_instance(potential, "potential", Potential)

@@ -1,28 +1,32 @@
 """Task maps x = phi(q) and transform trees.
 
-A ``TaskMap`` implements ``forward(q, **inputs) -> x``; its Jacobian J = d phi / dq and curvature
-term Jdot qd = d^2 phi[qd, qd] come from forward-mode autograd, unless the map overrides
-``jacobians`` with an analytic version (which the tests check against ``autograd_jacobians``).
-Maps compose (``Compose``, ``outer @ inner``) into transform trees; a shared map instance is
-evaluated once per fabric call.
+A map author implements one method, ``forward(q, **inputs) -> x`` (B, n) -> (B, m); J = d phi / dq and the
+curvature term Jdot qd = d^2 phi[qd, qd] then come from forward-mode autograd. A map with structure worth
+exploiting also overrides ``linearize(ctx) -> Linearization`` (x, xd = J qd, Jdot qd and J as a structured
+``Jacobian``); ``check_map`` compares it with autograd. Maps compose (``Compose``, ``outer @ inner``) into
+transform trees. A fabric call makes one ``Context`` (the state and the per-call inputs) that evaluates each
+map instance once; maps that wrap maps ask it for their children: ``ctx(self.points)``.
 """
 
 from __future__ import annotations
+
+from collections.abc import Callable
 
 import torch
 from torch import Tensor, nn
 from torch.func import jvp, vmap
 
-from .jacobian import DenseJacobian, IdentityJacobian, Linearization, chain
+from .jacobian import DenseJacobian, IdentityJacobian, Linearization, chain, full_metric
 from .spec import mv
 
-Jacobians = tuple[Tensor, Tensor, Tensor]  # x (B, m), J (B, m, n), Jdqd (B, m)
+__all__ = ["Compose", "Context", "Function", "Identity", "Linearization", "TaskMap", "autograd_jacobians",
+           "check_map", "linearize"]
 
 
-def autograd_jacobians(phi, q: Tensor, qd: Tensor) -> Jacobians:
-    """x = phi(q), J = d phi/dq and Jdot qd = d^2 phi[qd, qd] by forward-mode AD. q, qd (B, n).
+def autograd_jacobians(phi, q: Tensor, qd: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+    """x = phi(q) (B, m), J = d phi/dq (B, m, n) and Jdot qd = d^2 phi[qd, qd] (B, m) by forward-mode AD.
 
-    ``phi`` maps (B, n) -> (B, m) row by row. Note: ``torch.linalg.vector_norm``/``Tensor.norm``
+    ``phi`` maps (B, n) -> (B, m) row by row; q, qd (B, n). Note: ``torch.linalg.vector_norm``/``Tensor.norm``
     break reverse-mode through nested jvp in torch 2.13; write norms as ``sqrt(sum(x**2))``
     (``torchfabrics.ops.norm``).
     """
@@ -34,118 +38,140 @@ def autograd_jacobians(phi, q: Tensor, qd: Tensor) -> Jacobians:
     return x, J.permute(1, 2, 0), Jdqd
 
 
+class Context:
+    """The maps of one evaluation: the state q, qd (B, n) and the per-call ``inputs``; ``ctx(map)`` is the map's
+    ``Linearization`` here, computed once per map instance (a map shared by several terms is evaluated once)."""
+
+    def __init__(self, q: Tensor, qd: Tensor, inputs: dict):
+        self.q, self.qd, self.inputs = q, qd, inputs
+        self._memo: dict = {}
+
+    def __call__(self, map: TaskMap) -> Linearization:
+        return self.shared(id(map), lambda: map.linearize(self))
+
+    def shared(self, key, compute: Callable):
+        """``compute()``, once per ``key`` in this context (e.g. a chain's motion, shared by its point maps)."""
+        if key not in self._memo:
+            self._memo[key] = compute()
+        return self._memo[key]
+
+    def inputs_of(self, map: TaskMap) -> dict:
+        """The inputs ``map`` takes (``map.inputs``), by name."""
+        return {k: self.inputs[k] for k in map.inputs}
+
+    def at(self, q: Tensor, qd: Tensor) -> Context:
+        """A context at another state with the same inputs (the outer map of a composition sees the inner x, xd)."""
+        return Context(q, qd, self.inputs)
+
+
+def linearize(map: TaskMap, q: Tensor, qd: Tensor, **inputs) -> Linearization:
+    """``map``'s ``Linearization`` at the state q, qd (B, n) with its per-call ``inputs``."""
+    return Context(q, qd, inputs)(map)
+
+
 class TaskMap(nn.Module):
     """A differentiable map x = phi(q): (B, n) -> (B, m).
 
-    Subclasses set ``dim`` (m, the task-space dimension, or None when it depends on the inputs),
-    ``inputs`` (names of per-call inputs the map needs, e.g. ``("goal",)``) and implement ``forward``.
+    Subclasses implement ``forward`` and may set ``inputs`` (names of the per-call inputs the map takes, e.g.
+    ``("goal",)``, passed to ``forward`` as keywords); see the module docstring for ``linearize``.
     """
 
     inputs: tuple[str, ...] = ()
 
-    def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
-        raise NotImplementedError
+    def forward(self, q: Tensor, **inputs) -> Tensor:
+        """x (B, m) at q (B, n)."""
+        raise NotImplementedError(f"{type(self).__name__} must implement forward(q, **inputs)")
 
-    def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
-        """(x, J, Jdot qd) at the state (q, qd); the default is forward-mode autograd."""
-        return autograd_jacobians(lambda q_: self(q_, **inputs), q, qd)
-
-    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
-        """``jacobians`` with this map's inputs picked from ``inputs``, memoised per call in ``cache``."""
-        if cache is not None and id(self) in cache:
-            return cache[id(self)]
-        out = self.jacobians(q, qd, **{k: inputs[k] for k in self.inputs})
-        if cache is not None:
-            cache[id(self)] = out
-        return out
-
-    def linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Linearization:
-        """x, xd = J qd, Jdot qd and J as a structured ``Jacobian`` (what a fabric pulls specs back with),
-        memoised per call in ``cache``; maps with structure override ``_linearize``."""
-        key = ("linearize", id(self))
-        if cache is not None and key in cache:
-            return cache[key]
-        out = self._linearize(q, qd, inputs, cache)
-        if cache is not None:
-            cache[key] = out
-        return out
-
-    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
-        """``linearize`` without the memo; the default wraps ``evaluate``'s dense J."""
-        x, J, Jdqd = self.evaluate(q, qd, inputs, cache)
-        return Linearization(x, mv(J, qd), Jdqd, DenseJacobian(J))
+    def linearize(self, ctx: Context) -> Linearization:
+        """x, xd, Jdot qd and J at ``ctx``'s state; the default differentiates ``forward`` by autograd."""
+        inputs = ctx.inputs_of(self)
+        x, J, Jdqd = autograd_jacobians(lambda q: self(q, **inputs), ctx.q, ctx.qd)
+        return Linearization(x, mv(J, ctx.qd), Jdqd, DenseJacobian(J))
 
     def __matmul__(self, inner: TaskMap) -> Compose:
         """``outer @ inner`` is the composition x = outer(inner(q))."""
         return Compose(self, inner)
 
 
-class StructuredMap(TaskMap):
-    """A map that computes its structured ``Linearization`` directly (``_linearize``); ``evaluate`` and
-    ``jacobians`` give its dense form."""
-
-    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
-        x, _, Jdqd, J = self.linearize(q, qd, inputs, cache)
-        return x, J.dense(), Jdqd
-
-    def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
-        return self.evaluate(q, qd, inputs)
-
-
 class Identity(TaskMap):
-    """x = q."""
+    """x = q (J = I: no tree edge)."""
 
     def forward(self, q: Tensor) -> Tensor:
+        """x = q (B, n)."""
         return q
 
-    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
-        B, n = q.shape
-        eye = torch.eye(n, dtype=q.dtype, device=q.device).expand(B, n, n)
-        return q, eye, torch.zeros_like(q)
-
-    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
-        return Linearization(q, qd, torch.zeros_like(q), IdentityJacobian(q))
+    def linearize(self, ctx: Context) -> Linearization:
+        return Linearization(ctx.q, ctx.qd, torch.zeros_like(ctx.q), IdentityJacobian(ctx.q))
 
 
 class Compose(TaskMap):
-    """x = outer(inner(q)): J = Jo Ji, Jdot qd = Jo (Ji_dot qd) + Jo_dot (Ji qd) (chain rule)."""
+    """x = outer(inner(q)): J = Jo Ji, Jdot qd = Jo (Ji_dot qd) + Jo_dot (Ji qd) (chain rule).
+
+    The tree edge outer -> inner: a fabric pulls specs to the inner map's space first (``ChainJacobian``).
+    """
 
     def __init__(self, outer: TaskMap, inner: TaskMap):
         super().__init__()
         self.outer, self.inner = outer, inner
         self.inputs = tuple(dict.fromkeys(outer.inputs + inner.inputs))
 
-    def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
+    def forward(self, q: Tensor, **inputs) -> Tensor:
+        """outer(inner(q)) (B, m)."""
         pick = lambda m: {k: inputs[k] for k in m.inputs}  # noqa: E731
         return self.outer(self.inner(q, **pick(self.inner)), **pick(self.outer))
 
-    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
-        if cache is not None and id(self) in cache:
-            return cache[id(self)]
-        y, Ji, Jidqd = self.inner.evaluate(q, qd, inputs, cache)
-        yd = mv(Ji, qd)
-        x, Jo, Jodyd = self.outer.evaluate(y, yd, inputs, None)
-        out = (x, Jo @ Ji, mv(Jo, Jidqd) + Jodyd)
-        if cache is not None:
-            cache[id(self)] = out
-        return out
-
-    def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
-        return self.evaluate(q, qd, inputs)
-
-    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
-        """The tree edge outer -> inner: specs are pulled to the inner map's space first (``ChainJacobian``)."""
-        y, yd, Jidqd, Ji = self.inner.linearize(q, qd, inputs, cache)
-        x, xd, Jodyd, Jo = self.outer.linearize(y, yd, inputs, None)
+    def linearize(self, ctx: Context) -> Linearization:
+        y, yd, Jidqd, Ji = ctx(self.inner)
+        x, xd, Jodyd, Jo = ctx.at(y, yd)(self.outer)
         return Linearization(x, xd, Jo.apply(Jidqd) + Jodyd, chain(Jo, Ji))
 
 
 class Function(TaskMap):
     """A task map from a plain function ``fn(q) -> x`` (batched rows); Jacobians by autograd."""
 
-    def __init__(self, fn):
+    def __init__(self, fn: Callable[[Tensor], Tensor]):
         super().__init__()
+        if not callable(fn):
+            raise TypeError(f"fn must be a callable (B, n) -> (B, m); got {type(fn).__name__}")
         self.fn = fn
 
     def forward(self, q: Tensor) -> Tensor:
+        """fn(q) (B, m)."""
         return self.fn(q)
+
+
+def check_map(map: TaskMap, q: Tensor, qd: Tensor, rtol: float = 1e-7, atol: float = 1e-9, **inputs) -> float:
+    """Check ``map.linearize`` against autograd of ``map.forward`` at q, qd (B, n) (float64 recommended): x, xd,
+    Jdot qd, the dense J, J v and the structured pullback J^T G J, J^T F of a random diagonal metric G and forces
+    F. Raises ``AssertionError`` naming the first mismatch; returns the largest absolute difference.
+
+    For authors of maps that override ``linearize`` (the shipped maps are tested with it).
+    """
+    ours = linearize(map, q, qd, **inputs)
+    x, J, Jdqd = autograd_jacobians(lambda q_: map(q_, **{k: inputs[k] for k in map.inputs}), q, qd)
+    gen = torch.Generator().manual_seed(0)
+    B, m = x.shape
+    G = torch.rand(B, m, generator=gen, dtype=q.dtype).to(q.device) + 0.5
+    F = torch.randn(B, m, 2, generator=gen, dtype=q.dtype).to(q.device)
+    v = torch.randn(B, q.shape[-1], generator=gen, dtype=q.dtype).to(q.device)
+    pulled = ours.J.pull(G, F)
+    pairs = {
+        "x": (ours.x, x),
+        "xd": (ours.xd, mv(J, qd)),
+        "Jdqd": (ours.Jdqd, Jdqd),
+        "J": (ours.J.dense(), J),
+        "J v": (ours.J.apply(v), mv(J, v)),
+        "J^T G J": (full_metric(pulled[0]), J.mT @ (G.unsqueeze(-1) * J)),
+        "J^T F": (pulled[1], J.mT @ F),
+    }
+    worst = 0.0
+    for name, (got, want) in pairs.items():
+        if got.shape != want.shape:
+            raise AssertionError(f"{type(map).__name__}.linearize: {name} has shape {tuple(got.shape)}, "
+                                 f"autograd {tuple(want.shape)}")
+        error = (got - want).abs()
+        if not bool((error <= atol + rtol * want.abs()).all()):
+            raise AssertionError(f"{type(map).__name__}.linearize: {name} differs from autograd by "
+                                 f"{float(error.max()):.3g} (atol {atol:g}, rtol {rtol:g})")
+        worst = max(worst, float(error.max()) if error.numel() else 0.0)
+    return worst

@@ -8,10 +8,11 @@ unconstrained raw parameter (``parametrizations.lam.original``), so no component
     Bounded(low, high)   value = low (high / low) ** sigmoid(raw)     in [low, high], log-uniform in raw
 
 Every raw value (+-1e3 included) maps to a finite value in the range, with a finite gradient, so no optimizer
-step can leave it. ``make_learnable(fabric, factor=2)`` makes every ``LEARNABLE`` constant learnable in
+step can leave it. ``make_learnable(fabric, factor=2)`` makes every learnable constant learnable in
 ``Bounded(v / factor, v * factor)`` around its built value v; ``learnable(module, name, constraint)`` one.
 
-The learnable constants (``LEARNABLE``) and what their positive lower bounds keep (paper numbering):
+Each component declares its learnable constants in a class attribute (``BarrierEnergy.learnable = ("lam",)``; a
+user's component does the same). The shipped ones and what their positive lower bounds keep (paper numbering):
     barrier metric lam (eq. 134) > 0         boundary-limiting barrier priorities (Def. 4.14)
     geometry gains (eq. 110, 132, 140) > 0   the barrier / posture geometries keep pushing away
     base inertia, posture metric (eq. 128) > 0   a positive definite root metric (Sec. 10.3.2)
@@ -33,24 +34,7 @@ import torch.nn.functional as F
 from torch import Tensor, nn
 from torch.nn.utils import parametrize
 
-from .components.attractor import AttractorPotential, RBFWeight, SwitchWeight
-from .components.barrier import BarrierEnergy
-from .energy import Euclidean
-from .fabric import Damping, SpeedControl
-from .geometry import PotentialGeometry
-
-__all__ = ["LEARNABLE", "Bounded", "Positive", "constants", "learnable", "learnable_constants", "make_learnable"]
-
-LEARNABLE: dict[type, tuple[str, ...]] = {
-    BarrierEnergy: ("lam",),  # barrier metric scale (eq. 134)
-    PotentialGeometry: ("gain",),  # barrier / posture / attractor geometry gains (eq. 110, 132, 140, 153)
-    Euclidean: ("scale",),  # base inertia (eq. 128) and posture metric scales
-    AttractorPotential: ("k",),  # attractor gain (eq. 124)
-    RBFWeight: ("m_hi", "m_lo"),  # attractor priority metric (eq. 125)
-    SwitchWeight: ("m_hi", "m_lo"),  # attractor-geometry priority metric (eq. 155)
-    Damping: ("minimum", "gain"),  # damping (eq. 118)
-    SpeedControl: ("speed",),  # target execution speed (eq. 127)
-}
+__all__ = ["Bounded", "Positive", "constants", "learnable", "learnable_constants", "make_learnable"]
 
 
 class Positive(nn.Module):
@@ -131,8 +115,9 @@ def make_learnable(
     names: list[str] | None = None,
     ranges: dict[str, tuple[float, float]] | None = None,
 ) -> list[str]:
-    """Make the ``LEARNABLE`` constants of ``fabric`` learnable: ``Bounded(v / factor, v * factor)`` around each
-    built value v, or ``Bounded(*ranges[name])``. Returns the qualified names made learnable.
+    """Make the learnable constants of ``fabric``'s modules (their ``learnable`` names) learnable:
+    ``Bounded(v / factor, v * factor)`` around each built value v, or ``Bounded(*ranges[name])``.
+    Returns the qualified names made learnable.
 
     ``names``: qualified names to pick (as ``learnable_constants`` lists them, e.g. ``"damping.minimum"``);
     None: every non-zero constant (a ratio range cannot contain 0). Modules shared by several terms (the
@@ -155,16 +140,14 @@ def make_learnable(
 
 
 def learnable_constants(fabric: nn.Module) -> dict[str, tuple[nn.Module, str]]:
-    """The non-zero float constants of ``LEARNABLE`` in ``fabric``: qualified name -> (module, attribute)."""
+    """The non-zero float constants that ``fabric``'s modules declare ``learnable``: qualified name -> (module,
+    attribute)."""
     found = {}
     for prefix, module in fabric.named_modules():
-        for kind, attrs in LEARNABLE.items():
-            if not isinstance(module, kind):
-                continue
-            for attr in attrs:
-                value = getattr(module, attr)
-                if isinstance(value, int | float) and value != 0 and not parametrize.is_parametrized(module, attr):
-                    found[f"{prefix}.{attr}" if prefix else attr] = (module, attr)
+        for attr in getattr(type(module), "learnable", ()):
+            value = getattr(module, attr)
+            if isinstance(value, int | float) and value != 0 and not parametrize.is_parametrized(module, attr):
+                found[f"{prefix}.{attr}" if prefix else attr] = (module, attr)
     return found
 
 

@@ -166,12 +166,13 @@ class Spec:
 
         Returns (Me, fe + Pe (Me h - fe)) with h = M^-1 f, i.e. the same path bent to conserve the energy.
         """
-        h = -self.accel()
-        return energy.project(mv(energy.M, h) - energy.f, xd, add=energy.f)
+        a = self.accel()
+        return Spec.from_accel(energy.M, a + energy_alpha(energy.M, energy.f, xd, a).unsqueeze(-1) * xd)
 
     def project(self, g: Tensor, xd: Tensor, add: Tensor | None = None) -> Spec:
         """Zero-work projection Pe g = g - M xd (xd^T g) / (xd^T M xd) (Lemma 4.20); returns (M, add + Pe g)."""
-        Pg = g - mv(self.M, xd) * safe_ratio(dot(xd, g), dot(xd, mv(self.M, xd))).unsqueeze(-1)
+        Mxd = mv(self.M, xd)
+        Pg = g + Mxd * alpha_of(dot(xd, g), dot(xd, Mxd)).unsqueeze(-1)
         return Spec(self.M, Pg if add is None else add + Pg)
 
 
@@ -186,4 +187,10 @@ def energy_alpha(M: Tensor, f: Tensor, xd: Tensor, a: Tensor) -> Tensor:
 
     alpha = -(xd^T M xd)^-1 xd^T (M a + f)  (eq. 41 and 105, with a = -h).  Shapes (B, n, n), (B, n) -> (B,).
     """
-    return -safe_ratio(dot(xd, mv(M, a) + f), dot(xd, mv(M, xd)))
+    return alpha_of(dot(xd, mv(M, a) + f), dot(xd, mv(M, xd)))
+
+
+def alpha_of(work: Tensor, kinetic: Tensor) -> Tensor:
+    """The energization coefficient alpha = -work / kinetic (B,) from work = xd^T (M a + f) and kinetic =
+    xd^T M xd (eq. 41, 105); 0 at rest. Every energization (``Spec``, ``energy_alpha``, ``Fabric``) uses it."""
+    return -safe_ratio(work, kinetic)

@@ -12,7 +12,7 @@ from ..energy import Isotropic
 from ..fabric import Forcing, Leaf
 from ..geometry import PotentialGeometry
 from ..jacobian import IdentityJacobian, Linearization
-from ..maps import Jacobians, TaskMap
+from ..maps import Context, TaskMap
 from ..ops import norm, sq_norm, tanh_switch
 from ..potential import Potential
 
@@ -33,22 +33,20 @@ class GoalOffset(TaskMap):
         self.inputs = (name,)
 
     def forward(self, y: Tensor, **inputs: Tensor) -> Tensor:
+        """x = y - goal (B, d)."""
         goal = check_tensor(inputs[self.inputs[0]], self.inputs[0], tuple(y.shape), like=y)
         return y - goal
 
-    def jacobians(self, y: Tensor, yd: Tensor, **inputs: Tensor) -> Jacobians:
-        B, d = y.shape
-        eye = torch.eye(d, dtype=y.dtype, device=y.device).expand(B, d, d)
-        return self(y, **inputs), eye, torch.zeros_like(y)
-
-    def _linearize(self, y: Tensor, yd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
+    def linearize(self, ctx: Context) -> Linearization:
         """J = I: the goal offset adds no tree edge."""
-        x = self(y, **{k: inputs[k] for k in self.inputs})
-        return Linearization(x, yd, torch.zeros_like(y), IdentityJacobian(y))
+        x = self(ctx.q, **ctx.inputs_of(self))
+        return Linearization(x, ctx.qd, torch.zeros_like(x), IdentityJacobian(x))
 
 
 class RBFWeight(Potential):
     """w(x) = (m_hi - m_lo) exp(-(a_m |x|)^2) + m_lo (eq. 125), analytic gradient."""
+
+    learnable = ("m_hi", "m_lo")  # attractor priority metric (eq. 125); see torchfabrics.parameters
 
     def __init__(self, m_hi: float = 2.0, m_lo: float = 0.3, a_m: float = 0.75):
         super().__init__()
@@ -69,6 +67,8 @@ class RBFWeight(Potential):
 
 class SwitchWeight(Potential):
     """w(x) = m_lo + (m_hi - m_lo) * 0.5 (tanh(-rate (|x| - radius)) + 1) (eq. 155-156)."""
+
+    learnable = ("m_hi", "m_lo")  # attractor-geometry priority metric (eq. 155); see torchfabrics.parameters
 
     def __init__(self, m_hi: float = 1.0, m_lo: float = 0.0, rate: float = 25.0, radius: float = 5.0):
         super().__init__()
@@ -95,6 +95,8 @@ class AttractorPotential(Potential):
     computed by 64-point Gauss-Legendre quadrature. |d psi| <= k max(m_hi, m_lo): a finite potential
     (Def. 4.3). Paper Sec. 10.3.1: k = 5, a = 10, m_hi = 2, m_lo = 0.3, a_m = 0.75.
     """
+
+    learnable = ("k",)  # attractor gain (eq. 124); see torchfabrics.parameters
 
     def __init__(self, k: float = 5.0, a: float = 10.0, m_hi: float = 2.0, m_lo: float = 0.3, a_m: float = 0.75):
         super().__init__()

@@ -58,6 +58,8 @@ class BarrierEnergy(DiagonalRiemannian):
     finite time, for reproducing the paper's figures). ``edge`` (> 0, x's units) is where the two differ.
     """
 
+    learnable = ("lam",)  # barrier metric scale (eq. 134); see torchfabrics.parameters
+
     def __init__(self, lam: float = 0.25, metric: str = "complete", edge: float = 0.1):
         lam = check_positive(lam, "lam")
         if metric not in BARRIER_METRICS:

@@ -15,8 +15,10 @@ from ..checks import check_array, check_instance, check_int, check_positive, che
 from ..energy import Isotropic
 from ..fabric import Leaf
 from ..geometry import Geometry
-from ..maps import Identity, Jacobians, TaskMap
+from ..jacobian import DenseJacobian, Linearization
+from ..maps import Context, Identity, TaskMap, linearize
 from ..potential import Potential
+from ..spec import mv
 from .barrier import BarrierLeaf
 
 
@@ -53,20 +55,12 @@ class PlaneDistance(TaskMap):
         self.inputs = self.points.inputs
 
     def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
-        return self.jacobians(q, torch.zeros_like(q), **inputs)[0]
+        """The heights h (B, P)."""
+        return linearize(self, q, torch.zeros_like(q), **inputs).x
 
-    def evaluate(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None = None) -> Jacobians:
-        if cache is not None and id(self) in cache:
-            return cache[id(self)]
-        out = self._heights(*self.points.evaluate(q, qd, inputs, cache))
-        if cache is not None:
-            cache[id(self)] = out
-        return out
-
-    def jacobians(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Jacobians:
-        return self.evaluate(q, qd, inputs)
-
-    def _heights(self, y: Tensor, Jy: Tensor, Jydqd: Tensor) -> Jacobians:
+    def linearize(self, ctx: Context) -> Linearization:
+        y, _, Jydqd, Jy = ctx(self.points)
+        Jy = Jy.dense()
         B, n, d = y.shape[0], Jy.shape[-1], self.dim
         if y.ndim != 2 or y.shape[-1] % d:
             raise ValueError(f"points must map to (B, P*{d}) (P points of dim {d}); got {tuple(y.shape)}")
@@ -76,7 +70,7 @@ class PlaneDistance(TaskMap):
             bad = torch.nonzero((h <= 0).any(-1)).flatten()[:8].tolist()
             raise ValueError(f"a point is on or below the plane (height <= 0) at batch entries {bad}")
         J = torch.einsum("d,bpdn->bpn", normal, Jy.reshape(B, P, d, n))  # (B, P, n)
-        return h, J, (Jydqd.reshape(B, P, d) * normal).sum(-1)
+        return Linearization(h, mv(J, ctx.qd), (Jydqd.reshape(B, P, d) * normal).sum(-1), DenseJacobian(J))
 
 
 class FloorAvoidance(BarrierLeaf):

@@ -7,7 +7,7 @@ from torch import Tensor
 
 from ..checks import check_array, check_tensor, data_checks
 from ..jacobian import ConstantJacobian, Linearization
-from ..maps import Jacobians, TaskMap
+from ..maps import Context, TaskMap
 from .barrier import BarrierLeaf
 
 
@@ -33,22 +33,20 @@ class LimitMargins(TaskMap):
         self.register_buffer("outer", (sign[:, :, None] * sign[:, None, :]).flatten(1))  # (2n, n n): J_r J_r^T
 
     def forward(self, q: Tensor) -> Tensor:
+        """x = [upper - q, q - lower] (B, 2n)."""
         x = torch.cat([self.upper.to(q) - q, q - self.lower.to(q)], -1)
         if data_checks() and not bool((x > 0).all()):
             bad = torch.nonzero((x <= 0).any(-1)).flatten()[:8].tolist()
             raise ValueError(f"q is outside the limits [lower, upper] at batch entries {bad}")
         return x
 
-    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
-        check_tensor(q, "q", ("B", self.lower.numel()), finite=False)
-        J = self.sign.to(q).expand(q.shape[0], *self.sign.shape)
-        return self(q), J, torch.zeros(q.shape[0], J.shape[1], dtype=q.dtype, device=q.device)
-
-    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
+    def linearize(self, ctx: Context) -> Linearization:
         """The constant J = [-I; I] as a ``ConstantJacobian``: its pullback is one product for the whole batch."""
+        q, qd = ctx.q, ctx.qd
         check_tensor(q, "q", ("B", self.lower.numel()), finite=False)
         J = ConstantJacobian(self.sign.to(q), self.outer.to(q), q.shape[0])
-        return Linearization(self(q), torch.cat([-qd, qd], -1), torch.zeros_like(J.apply(q)), J)
+        x = self(q)
+        return Linearization(x, torch.cat([-qd, qd], -1), torch.zeros_like(x), J)
 
 
 def _numbers(value, name: str) -> Tensor:

@@ -13,7 +13,7 @@ from torch import Tensor
 
 from ..checks import check_array, check_instance, check_int, check_tensor, data_checks
 from ..jacobian import Linearization, PointRows, chain
-from ..maps import Identity, Jacobians, StructuredMap, TaskMap
+from ..maps import Context, Identity, TaskMap, linearize
 from .barrier import BarrierLeaf
 
 
@@ -46,7 +46,7 @@ class Spheres:
         return torch.where(self.active[:, None], d, torch.full_like(d, float("inf")))
 
 
-class SphereDistance(StructuredMap):
+class SphereDistance(TaskMap):
     """x_pk = |y_p - c_k| / r_k - 1 (eq. 139) for the P points y = points(q) (B, P*d): (B, P*K).
 
     ``radii`` (P,) makes the points spheres (e.g. a robot's collision spheres):
@@ -73,13 +73,11 @@ class SphereDistance(StructuredMap):
         self.register_buffer("radii", radii)
 
     def forward(self, q: Tensor, obstacles: Spheres) -> Tensor:
-        return self.linearize(q, torch.zeros_like(q), {"obstacles": obstacles}).x
+        """x (B, P*K)."""
+        return linearize(self, q, torch.zeros_like(q), obstacles=obstacles).x
 
-    def jacobians(self, q: Tensor, qd: Tensor, obstacles: Spheres) -> Jacobians:
-        return self.evaluate(q, qd, {"obstacles": obstacles})
-
-    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
-        return self._distances(self.points.linearize(q, qd, inputs, cache), inputs["obstacles"])
+    def linearize(self, ctx: Context) -> Linearization:
+        return self._distances(ctx(self.points), ctx.inputs["obstacles"])
 
     def _distances(self, points: Linearization, obs: Spheres) -> Linearization:
         if not isinstance(obs, Spheres):

@@ -6,7 +6,8 @@ import torch
 from torch import Tensor
 
 from ..checks import check_array, check_tensor, data_checks
-from ..maps import Jacobians, TaskMap
+from ..jacobian import DenseJacobian, Linearization
+from ..maps import Context, TaskMap
 
 
 class Polar(TaskMap):
@@ -25,10 +26,12 @@ class Polar(TaskMap):
         self.register_buffer("center", center)
 
     def forward(self, q: Tensor) -> Tensor:
+        """x = (r, theta) (B, 2)."""
         y = q - self.center.to(q)  # (B, 2)
         return torch.stack([torch.sqrt((y * y).sum(-1)), torch.atan2(y[:, 1], y[:, 0])], -1)
 
-    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
+    def linearize(self, ctx: Context) -> Linearization:
+        q, qd = ctx.q, ctx.qd
         check_tensor(q, "q", ("B", 2), finite=False)
         y = q - self.center.to(q)
         r = torch.sqrt(y[:, 0] * y[:, 0] + y[:, 1] * y[:, 1])  # (B,)
@@ -42,4 +45,4 @@ class Polar(TaskMap):
         tangential = u_perp[:, 0] * qd[:, 0] + u_perp[:, 1] * qd[:, 1]  # u_perp . qd = r theta_dot
         Jdqd = torch.stack([tangential * tangential / r, -2 * tangential * radial / (r * r)], -1)
         x = torch.stack([r, torch.atan2(y[:, 1], y[:, 0])], -1)
-        return x, J, Jdqd
+        return Linearization(x, torch.stack([radial, tangential / r], -1), Jdqd, DenseJacobian(J))

@@ -24,7 +24,7 @@ from torch import Tensor
 
 from ..checks import data_checks
 from ..jacobian import DenseJacobian, Linearization
-from ..maps import StructuredMap, TaskMap
+from ..maps import Context, TaskMap, linearize
 from .barrier import BarrierLeaf
 from .obstacles import Spheres
 
@@ -49,7 +49,7 @@ def segment_gaps(a: Tensor, b: Tensor, centers: Tensor, radii: Tensor, mask: Ten
     return torch.where(mask[:, None], gap, float("inf"))
 
 
-class SegmentDistance(StructuredMap):
+class SegmentDistance(TaskMap):
     """x_sk = min_t |a_s + t (b_s - a_s) - c_k| / r_k - 1 (see the module docstring) for the S segments
     (a_s, b_s) = (y_i, y_j), (i, j) = ``segments[s]``, between the points y = points(q) (B, V*d): (B, S*K),
     rows in (s, k) order.
@@ -82,7 +82,8 @@ class SegmentDistance(StructuredMap):
         self.register_buffer("radii", radii)
 
     def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
-        return self.linearize(q, torch.zeros_like(q), inputs).x
+        """x (B, S*K)."""
+        return linearize(self, q, torch.zeros_like(q), **inputs).x
 
     def _pairs(self, V: int, device) -> tuple[Tensor, Tensor]:
         if self.segments is None:
@@ -94,12 +95,12 @@ class SegmentDistance(StructuredMap):
             raise ValueError(f"segments index points in [0, {V}); the points map gave {V}")
         return self.segments[:, 0], self.segments[:, 1]
 
-    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
-        obs = inputs["obstacles"]
+    def linearize(self, ctx: Context) -> Linearization:
+        obs = ctx.inputs["obstacles"]
         if not isinstance(obs, Spheres):
             raise TypeError(f"obstacles must be a torchfabrics.components.Spheres; got {type(obs).__name__}")
-        y, yd, Jydqd, Jy = self.points.linearize(q, qd, inputs, cache)  # (B, V*d) each and the points' Jacobian
-        B, n, d = q.shape[0], q.shape[-1], self.dim
+        y, yd, Jydqd, Jy = ctx(self.points)  # (B, V*d) each and the points' Jacobian
+        B, n, d = y.shape[0], ctx.q.shape[-1], self.dim
         if y.ndim != 2 or y.shape[-1] % d:
             raise ValueError(f"points must map to (B, V*{d}); got {tuple(y.shape)}")
         if obs.centers.shape[0] != B or obs.centers.shape[-1] != d:

@@ -7,11 +7,11 @@ from torch import Tensor
 
 from ..checks import check_array, check_instance, check_int, data_checks
 from ..jacobian import DenseJacobian, Linearization
-from ..maps import StructuredMap, TaskMap
+from ..maps import Context, TaskMap, linearize
 from .barrier import BarrierLeaf
 
 
-class SelfCollisionDistance(StructuredMap):
+class SelfCollisionDistance(TaskMap):
     """x_c = |y_i - y_j| / (r_i + r_j) - 1 for the C sphere pairs (i, j) = ``pairs[c]``: (B, C).
 
     ``points`` maps q to the S sphere centers (B, dim * S) (e.g. ``robot.collision_points()``), ``radii`` (S,)
@@ -40,11 +40,12 @@ class SelfCollisionDistance(StructuredMap):
         self.S = S
 
     def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
-        return self.linearize(q, torch.zeros_like(q), inputs).x
+        """x (B, C)."""
+        return linearize(self, q, torch.zeros_like(q), **inputs).x
 
-    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
-        y, yd, Jydqd, Jy = self.points.linearize(q, qd, inputs, cache)  # (B, dS) each and the points' Jacobian
-        B, n, d = q.shape[0], q.shape[-1], self.dim
+    def linearize(self, ctx: Context) -> Linearization:
+        y, yd, Jydqd, Jy = ctx(self.points)  # (B, dS) each and the points' Jacobian
+        B, n, d = y.shape[0], ctx.q.shape[-1], self.dim
         if y.shape[-1] != d * self.S:
             raise ValueError(f"points gave {y.shape[-1]} coordinates; expected dim * S = {d * self.S}")
         i, j = self.pairs[:, 0], self.pairs[:, 1]
@@ -61,7 +62,7 @@ class SelfCollisionDistance(StructuredMap):
             raise ValueError(f"self-collision: a sphere pair touches or overlaps at batch entries {bad}")
         u = diff * (scale / rho)  # (d, C, B): the unit directions over r_i + r_j, the rows of J in point space
         if hasattr(self.points, "projected"):  # chain points: u^T (J_i - J_j) without gathering J per pair
-            J = self.points.projected(q, qd, Zi[0].mT, u.mT, i, j, cache)  # (B, C, n)
+            J = self.points.projected(ctx, Zi[0].mT, u.mT, i, j)  # (B, C, n)
         else:
             Jy = Jy.dense().view(B, self.S, d, n)
             dJ = Jy.index_select(1, i) - Jy.index_select(1, j)  # (B, C, d, n)

@@ -24,7 +24,7 @@ from torch import Tensor
 
 from ..checks import check_tensor
 from ..jacobian import DenseJacobian, Linearization
-from ..maps import StructuredMap
+from ..maps import Context, TaskMap
 
 
 class _Constants:
@@ -167,7 +167,7 @@ class KinematicChain:
         return LinkPoints(self, links, offsets)
 
 
-class LinkPoints(StructuredMap):
+class LinkPoints(TaskMap):
     """Points rigidly attached to links of a ``KinematicChain``: x (B, 3P), point p = ``offsets[p]`` (in the
     frame of ``links[p]``), with analytic J (B, 3P, n) and Jdot qd (B, 3P) (see the module docstring)."""
 
@@ -192,26 +192,21 @@ class LinkPoints(StructuredMap):
         )
 
     def forward(self, q: Tensor) -> Tensor:
+        """The points (B, 3P)."""
         return self._positions(self.chain._frames(q), self._k.like(q)).permute(2, 0, 1).flatten(1)
 
     def _positions(self, T: Tensor, k: SimpleNamespace) -> Tensor:
         return (T[:, :3].index_select(0, k.frames) * k.local).sum(2)  # (P, 3, B)
 
-    def _linearize(self, q: Tensor, qd: Tensor, inputs: dict, cache: dict | None) -> Linearization:
+    def linearize(self, ctx: Context) -> Linearization:
         """x, the point velocities xd (from the frame velocities, no product with J), Jdot qd and the dense J,
-        sharing the chain's ``motion`` with every other point map of the same chain in ``cache``."""
-        return self._linearization(self._motion(q, qd, cache), q)
+        sharing the chain's ``motion`` with every other point map of the same chain in ``ctx``."""
+        return self._linearization(self._motion(ctx), ctx.q)
 
-    def _motion(self, q: Tensor, qd: Tensor, cache: dict | None) -> Motion:
-        key = ("motion", id(self.chain))
-        if cache is not None and key in cache:
-            return cache[key]
-        motion = self.chain.motion(q, qd)
-        if cache is not None:
-            cache[key] = motion
-        return motion
+    def _motion(self, ctx: Context) -> Motion:
+        return ctx.shared(("motion", id(self.chain)), lambda: self.chain.motion(ctx.q, ctx.qd))
 
-    def projected(self, q: Tensor, qd: Tensor, y: Tensor, u: Tensor, index, minus=None, cache=None) -> Tensor:
+    def projected(self, ctx: Context, y: Tensor, u: Tensor, index, minus=None) -> Tensor:
         """Rows u_r^T J_p (B, R, n) of the Jacobian of point p = ``index[r]`` along the direction u_r, without forming
         J: u^T (a_j x y + b_j) = [y x u; u] . [a_j; b_j]. ``y`` (3, B, R) are the points' positions and ``u``
         (3, B, R) the directions, component-major.
@@ -219,7 +214,7 @@ class LinkPoints(StructuredMap):
         With ``minus`` (R,) the rows are u_r^T (J_p - J_m) for the point pairs (p, m); u_r must be parallel to
         y_p - y_m (a distance direction), so the joints that move both points cancel and y_p x u_r = y_m x u_r.
         """
-        k, twists = self._k.like(q), self._motion(q, qd, cache).twists  # (B, 6, n)
+        k, twists = self._k.like(ctx.q), self._motion(ctx).twists  # (B, 6, n)
         mask = k.joint_mask[index] if minus is None else k.joint_mask[index] - k.joint_mask[minus]  # (R, n)
         return (torch.cat([_cross(y, u, 0), u]).permute(1, 2, 0) @ twists) * mask  # (B, R, 6) @ (B, 6, n)
 

@@ -7,7 +7,9 @@ from torch import Tensor
 
 from ..checks import check_array, check_int, check_tensor
 from ..components.segments import SegmentDistance
-from ..maps import Jacobians, TaskMap
+from ..jacobian import DenseJacobian, Linearization
+from ..maps import Context, TaskMap, linearize
+from ..spec import mv
 
 
 class PlanarPoints(TaskMap):
@@ -36,9 +38,11 @@ class PlanarPoints(TaskMap):
         self.n = n
 
     def forward(self, q: Tensor) -> Tensor:
-        return self.jacobians(q, torch.zeros_like(q))[0]
+        """The points (B, 2P)."""
+        return linearize(self, q, torch.zeros_like(q)).x
 
-    def jacobians(self, q: Tensor, qd: Tensor) -> Jacobians:
+    def linearize(self, ctx: Context) -> Linearization:
+        q, qd = ctx.q, ctx.qd
         check_tensor(q, "q", ("B", self.n), finite=False)
         B = q.shape[0]
         theta, thetad = q.cumsum(-1), qd.cumsum(-1)  # (B, n)
@@ -52,7 +56,7 @@ class PlanarPoints(TaskMap):
         P = coef.shape[0]  # explicit sizes: B may be 0
         J = tail.permute(0, 1, 3, 2).reshape(B, 2 * P, self.n)  # (B, 2P, n)
         Jdqd = -torch.einsum("pi,bid,bi->bpd", coef, e, thetad * thetad)
-        return x.reshape(B, 2 * P), J, Jdqd.reshape(B, 2 * P)
+        return Linearization(x.reshape(B, 2 * P), mv(J, qd), Jdqd.reshape(B, 2 * P), DenseJacobian(J))
 
 
 class PlanarArm:
