@@ -23,9 +23,10 @@ from torch import Tensor
 
 import torchfabrics as tf
 from bench.timing import medians
-from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, RBFWeight, SphereObstacles, Spheres, attractor
+from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, RBFWeight, Spheres, attractor
 from torchfabrics.jacobian import DenseJacobian, Linearization
 from torchfabrics.maps import Context
+from torchfabrics.presets import point_mass_fabric
 
 SIZES = (1, 64, 1024, 4096)
 DTYPES = (torch.float32, torch.float64)
@@ -33,15 +34,9 @@ CENTERS = ((-1.0, 0.0), (0.0, -1.5), (-2.0, -2.0), (1.0, -2.5), (-2.5, 0.5), (0.
 
 
 def point_mass(obstacles: int = 3) -> tuple[tf.Fabric, callable]:
-    """Fabric (a) and a function B, dtype -> (q, qd, inputs) of random states clear of the obstacles."""
-    goal_map = GoalOffset()
-    leaf, force = attractor(goal_map)
-    fabric = tf.Fabric(
-        [BaseInertia(), JointLimits([-4, -4], [4, 4]), SphereObstacles(dim=2), leaf],
-        [force],
-        damping=tf.Damping(map=goal_map),
-        speed=tf.SpeedControl(speed=2.0),
-    )
+    """Fabric (a), the Sec. 10.3 point-mass fabric, and a function B, dtype -> (q, qd, inputs) of random states
+    clear of the obstacles."""
+    fabric = point_mass_fabric()
 
     def states(B: int, dtype: torch.dtype):
         g = torch.Generator().manual_seed(0)
@@ -82,7 +77,7 @@ def seven_dof(analytic: bool) -> tuple[tf.Fabric, callable]:
     """Fabric (b) and its state sampler."""
     g = torch.Generator().manual_seed(0)
     maps = [SineMap(7, 3, g, analytic) for _ in range(3)]
-    leaves = [tf.Leaf(m, tf.Isotropic(RBFWeight()), tf.PotentialGeometry(RBFWeight(), gain=0.5)) for m in maps]
+    leaves = [tf.Leaf(m, tf.energy.Isotropic(RBFWeight()), tf.PotentialGeometry(RBFWeight(), gain=0.5)) for m in maps]
     goal_map = GoalOffset() @ maps[0]
     leaf, force = attractor(goal_map)
     fabric = tf.Fabric(

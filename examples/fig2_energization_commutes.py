@@ -49,8 +49,8 @@ def leaf_energized(polar: Polar | None = None, h2: tf.Geometry | None = None):
         x, J, Jdqd = lin.x, lin.J.dense(), lin.Jdqd
         xd = (J @ qd.unsqueeze(-1)).squeeze(-1)  # (B, 2)
         eye = torch.eye(2, dtype=q.dtype).expand(q.shape[0], 2, 2)
-        energy = tf.Spec(eye, torch.zeros_like(xd))  # Le = 1/2 |xd|^2: Me = I, fe = 0
-        leaf = tf.Spec(eye, h2(x, xd)).energize(energy, xd)
+        energy = tf.spec.Spec(eye, torch.zeros_like(xd))  # Le = 1/2 |xd|^2: Me = I, fe = 0
+        leaf = tf.spec.Spec(eye, h2(x, xd)).energize(energy, xd)
         return leaf.pull(J, Jdqd).accel()
 
     return accel

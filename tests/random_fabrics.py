@@ -74,7 +74,7 @@ def random_metric(m: int, generator: torch.Generator, floor: float = 0.5, terms:
     return SineMetric(m, generator, floor, terms).metric
 
 
-def randers(m: int, generator: torch.Generator, floor: float = 0.5) -> tf.Finsler:
+def randers(m: int, generator: torch.Generator, floor: float = 0.5) -> tf.energy.Finsler:
     """A Randers structure Lg = sqrt(xd^T G(x) xd) + beta(x) . xd with |beta|_{G^-1} < 1: a Finsler energy
     whose metric depends on the velocity (Def. 5.4)."""
     G, V, c = random_metric(m, generator, floor), randn(generator, m, m), randn(generator, m)
@@ -84,10 +84,10 @@ def randers(m: int, generator: torch.Generator, floor: float = 0.5) -> tf.Finsle
         quad = (xd * (G(x) @ xd.unsqueeze(-1)).squeeze(-1)).sum(-1)
         return torch.sqrt(quad) + (bound * torch.tanh(x @ V.T + c) * xd).sum(-1)
 
-    return tf.Finsler(structure)
+    return tf.energy.Finsler(structure)
 
 
-def quadratic_generator(m: int, generator: torch.Generator, scale: float = 0.3) -> tf.Generator:
+def quadratic_generator(m: int, generator: torch.Generator, scale: float = 0.3) -> tf.geometry.Generator:
     """h2_i = sum_jk Gamma_ijk(x) xd_j xd_k with smoothly varying random coefficients (degree 2 in xd)."""
     gamma, W = randn(generator, m, m, m, scale=scale), randn(generator, m, m)
 
@@ -95,7 +95,7 @@ def quadratic_generator(m: int, generator: torch.Generator, scale: float = 0.3) 
         modulation = 1 + 0.5 * torch.sin(x @ W.T)  # (..., m)
         return modulation * torch.einsum("ijk,...j,...k->...i", gamma, xd, xd)
 
-    return tf.Generator(h2)
+    return tf.geometry.Generator(h2)
 
 
 class CosinePotential(tf.Potential):

@@ -138,7 +138,7 @@ def test_singular_root_metric_raises_the_documented_error():
 
 
 def test_diverged_states_raise_instead_of_returning_nan():
-    blow_up = tf.Fabric([tf.Leaf(tf.Identity(), tf.Euclidean(), tf.Generator(lambda x, xd: -(xd * xd) * 1e3))])
+    blow_up = tf.Fabric([tf.Leaf(tf.Identity(), tf.Euclidean(), tf.geometry.Generator(lambda x, xd: -(xd * xd) * 1e3))])
     q, qd = torch.zeros(1, 2, dtype=D), torch.ones(1, 2, dtype=D)
     with pytest.raises(ValueError, match="non-finite root metric or forces|qd must be finite"):
         tf.rollout(blow_up.geometry, q, qd, 0.1, 50)
@@ -146,9 +146,9 @@ def test_diverged_states_raise_instead_of_returning_nan():
 
 def test_bad_spec_shapes():
     with pytest.raises(ValueError, match=r"Spec needs M \(B, m, m\) and f \(B, m\)"):
-        tf.Spec(torch.eye(3).expand(2, 3, 3), torch.zeros(2, 2))
+        tf.spec.Spec(torch.eye(3).expand(2, 3, 3), torch.zeros(2, 2))
     with pytest.raises(ValueError, match=r"Spec needs M"):
-        tf.Spec(torch.eye(2).expand(2, 2, 2), torch.zeros(3, 2))
+        tf.spec.Spec(torch.eye(2).expand(2, 2, 2), torch.zeros(3, 2))
 
 
 def test_bad_constructor_arguments():

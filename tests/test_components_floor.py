@@ -32,7 +32,7 @@ def test_plane_distance_jacobians_match_autograd_through_an_arm():
     unit = normal / normal.square().sum().sqrt()
     reference = lambda q_: (points(q_).reshape(5, 6, 2) * unit).sum(-1) - offset  # noqa: E731
     x, J, Jdqd = jacobians(heights, q, qd)
-    xa, Ja, Jdqda = tf.autograd_jacobians(reference, q, qd)
+    xa, Ja, Jdqda = tf.maps.autograd_jacobians(reference, q, qd)
     assert J.shape == (5, 6, 3) and Jdqd.shape == (5, 6)
     for got, want in ((x, xa), (J, Ja), (Jdqd, Jdqda)):
         assert torch.allclose(got, want, atol=TIGHT)

@@ -57,7 +57,7 @@ def test_switched_riemannian_equals_general_terms_on_both_sides_of_the_switch():
 
 
 def test_diagonal_riemannian_equals_elementwise_and_general_terms():
-    energy = tf.DiagonalRiemannian(lambda x: 1.5 + torch.sin(x))
+    energy = tf.energy.DiagonalRiemannian(lambda x: 1.5 + torch.sin(x))
     x, xd = sample()
     g, f, H = energy(x, xd)
     ge, fe, He = elementwise_lagrangian_terms(energy.lagrangian, x, xd)
@@ -77,7 +77,7 @@ def test_barrier_energy_equals_general_terms():
 
 def test_euclidean_and_isotropic_equal_general_terms_and_their_diagonal_terms():
     x, xd = sample()
-    for energy in (tf.Euclidean(2.5), tf.Isotropic(RBFWeight())):
+    for energy in (tf.Euclidean(2.5), tf.energy.Isotropic(RBFWeight())):
         M, f, H = energy(x, xd)
         Mg, fg, Hg = lagrangian_terms(lambda x_, v, e=energy: e.lagrangian(x_[None], v[None])[0], x, xd)
         assert close(M, Mg) and close(f, fg) and close(H, Hg)

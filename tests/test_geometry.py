@@ -20,12 +20,12 @@ from torchfabrics.components import (
 )
 
 GEOMETRIES = {
-    "flat": tf.Flat(),
-    "generator eq. 122": tf.Generator(lambda x, xd: -(xd * xd).sum(-1, keepdim=True) * x),
+    "flat": tf.geometry.Flat(),
+    "generator eq. 122": tf.geometry.Generator(lambda x, xd: -(xd * xd).sum(-1, keepdim=True) * x),
     "potential eq. 110": tf.PotentialGeometry(tf.FunctionPotential(lambda x: torch.cos(x).sum(-1)), gain=0.7),
     "barrier eq. 132": tf.PotentialGeometry(BarrierPotential(), gain=0.25),
-    "lagrangian (Riemannian)": tf.LagrangianGeometry(tf.Riemannian(random_metric(2, torch.Generator().manual_seed(0)))),
-    "lagrangian (Finsler, Thm. 5.8)": tf.LagrangianGeometry(randers(2, torch.Generator().manual_seed(1))),
+    "lagrangian (Riemannian)": tf.geometry.LagrangianGeometry(tf.Riemannian(random_metric(2, torch.Generator().manual_seed(0)))),
+    "lagrangian (Finsler, Thm. 5.8)": tf.geometry.LagrangianGeometry(randers(2, torch.Generator().manual_seed(1))),
     "attractor eq. 153": AttractorGeometry(GoalOffset()).geometry,
     "repulsion eq. 119": RepulsionGeometry((0.0, 0.0), 0.5),
     "chomp eq. 120": ChompGeometry((0.0, 0.0), 0.5),
@@ -91,7 +91,7 @@ def test_cartesian_straight_lines_through_polar_coordinates():
     (the curvature term Jdot qd cancels it exactly; a wrong sign would give -2 J^-1 Jdot qd), and the
     energized fabric's paths are straight lines (max distance from the initial line < 1e-9 over 1 s, RK4)."""
     energy = tf.Riemannian(lambda x: torch.diag_embed(torch.stack([torch.ones_like(x[..., 0]), x[..., 0] ** 2], -1)))
-    fabric = tf.Fabric([tf.Leaf(Polar(), energy, tf.LagrangianGeometry(energy))])
+    fabric = tf.Fabric([tf.Leaf(Polar(), energy, tf.geometry.LagrangianGeometry(energy))])
     q, qd = polar_state()
     assert float(fabric.geometry(q, qd).abs().max()) < 1e-12
     assert float(fabric(q, qd).abs().max()) < 1e-12
@@ -106,7 +106,7 @@ def test_flat_polar_geometry_moves_linearly_in_polar_coordinates():
     """The flat geometry in the polar leaf (r_dd = 0, theta_dd = 0), pulled back, makes r and theta change
     linearly in time: after 1 s (RK4, dt = 0.01) r = r0 + r_d0 t and theta = theta0 + theta_d0 t to 1e-9."""
     polar = Polar()
-    fabric = tf.Fabric([tf.Leaf(polar, tf.Euclidean(), tf.Flat())])
+    fabric = tf.Fabric([tf.Leaf(polar, tf.Euclidean(), tf.geometry.Flat())])
     q, qd = polar_state(seed=4)
     qd = 0.2 * qd
     x0, J, _ = jacobians(polar, q, qd)

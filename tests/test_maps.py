@@ -6,8 +6,8 @@ import torch
 from random_fabrics import D, SineMap, jacobians
 
 import torchfabrics as tf
-from torchfabrics import autograd_jacobians
 from torchfabrics.components import GoalOffset, LimitMargins, Polar, SphereDistance, Spheres
+from torchfabrics.maps import autograd_jacobians
 from torchfabrics.robots import PlanarArm
 
 TIGHT = 1e-12  # float64 agreement of two exact formulas for the same derivatives (a few ulps of O(1) numbers)

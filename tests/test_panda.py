@@ -14,9 +14,8 @@ import torch
 from random_fabrics import jacobians
 
 import torchfabrics as tf
-from torchfabrics import autograd_jacobians
 from torchfabrics.components import BaseInertia, JointLimits, SelfCollisionDistance, SphereDistance, Spheres
-from torchfabrics.maps import Context, Function
+from torchfabrics.maps import Context, Function, autograd_jacobians
 from torchfabrics.robots import PANDA_READY, load_panda, load_spheres
 
 ROOT = Path(__file__).resolve().parents[1]

@@ -8,7 +8,7 @@ import pytorch_kinematics as pk
 import torch
 from random_fabrics import jacobians
 
-from torchfabrics import autograd_jacobians
+from torchfabrics.maps import autograd_jacobians
 from torchfabrics.robots import chain_from_urdf, load_urdf
 
 # A test chain with every supported joint kind: tilted axes and rpy origins, a prismatic joint, a continuous

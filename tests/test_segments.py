@@ -8,7 +8,6 @@ import torch
 from random_fabrics import jacobians
 
 import torchfabrics as tf
-from torchfabrics import autograd_jacobians
 from torchfabrics.components import (
     BaseInertia,
     SegmentDistance,
@@ -20,6 +19,7 @@ from torchfabrics.components import (
 from torchfabrics.envs import PlanarArmVectorEnv
 from torchfabrics.envs.core import Scene
 from torchfabrics.envs.planar_arm import PlanarArmTask
+from torchfabrics.maps import autograd_jacobians
 from torchfabrics.robots import PlanarArm
 
 D = torch.float64

@@ -13,7 +13,7 @@ TIGHT = 1e-12  # float64 evaluations of the same formula (well-conditioned metri
 def random_spec(B=5, m=3, seed=0):
     g = torch.Generator().manual_seed(seed)
     A = torch.randn(B, m, m, generator=g, dtype=D)
-    return tf.Spec(A @ A.mT + torch.eye(m, dtype=D), torch.randn(B, m, generator=g, dtype=D)), g
+    return tf.spec.Spec(A @ A.mT + torch.eye(m, dtype=D), torch.randn(B, m, generator=g, dtype=D)), g
 
 
 def test_pull_is_eq_4_and_combination_adds():
@@ -40,7 +40,7 @@ def test_accel_and_from_accel_are_inverse():
     spec, g = random_spec()
     a = spec.accel()
     assert float((mv(spec.M, a) + spec.f).abs().max()) < TIGHT  # M xdd + f = 0
-    back = tf.Spec.from_accel(spec.M, a)
+    back = tf.spec.Spec.from_accel(spec.M, a)
     assert float((back.f - spec.f).abs().max()) < TIGHT
 
 
@@ -56,7 +56,7 @@ def test_energize_conserves_the_energy_and_keeps_the_path():
     diff = xdd - geometry.accel()
     alpha = (diff * xd).sum(-1, keepdim=True) / (xd * xd).sum(-1, keepdim=True)
     assert float((diff - alpha * xd).abs().max()) < 1e-11
-    assert torch.allclose(alpha.squeeze(-1), tf.energy_alpha(energy.M, energy.f, xd, geometry.accel()), rtol=1e-10)
+    assert torch.allclose(alpha.squeeze(-1), tf.spec.energy_alpha(energy.M, energy.f, xd, geometry.accel()), rtol=1e-10)
 
 
 def test_projection_does_no_work_and_alpha_vanishes_at_rest():
@@ -65,7 +65,7 @@ def test_projection_does_no_work_and_alpha_vanishes_at_rest():
     projected = spec.project(force, xd)
     # Pe g does no work on the energy: xd^T M (M^-1 Pe g) = xd^T Pe g = 0
     assert float((xd * projected.f).sum(-1).abs().max()) < TIGHT
-    at_rest = tf.energy_alpha(spec.M, spec.f, torch.zeros_like(xd), force)
+    at_rest = tf.spec.energy_alpha(spec.M, spec.f, torch.zeros_like(xd), force)
     assert torch.equal(at_rest, torch.zeros(5, dtype=D))  # the limit xd -> 0, not NaN
 
 

@@ -34,7 +34,7 @@ def leaf_energized_accel(leaf: tf.Leaf, q, qd):
     x, J, Jdqd = jacobians(leaf.map, q, qd)
     xd = mv(J, qd)
     Me, fe, _ = leaf.energy(x, xd)
-    energized = tf.Spec(Me, mv(Me, leaf.geometry(x, xd))).energize(tf.Spec(Me, fe), xd)
+    energized = tf.spec.Spec(Me, mv(Me, leaf.geometry(x, xd))).energize(tf.spec.Spec(Me, fe), xd)
     return energized.pull(J, Jdqd).accel()
 
 
@@ -77,7 +77,7 @@ def test_euler_lagrange_commutes_with_pullback():
 
         M, f, H = lagrangian_terms(root_lagrangian, q, qd)
         Me, fe, He = energy(x, xd)
-        pulled = tf.Spec(Me, fe).pull(J, Jdqd)
+        pulled = tf.spec.Spec(Me, fe).pull(J, Jdqd)
         scale = float(pulled.M.abs().max() + pulled.f.abs().max())
         assert float((M - pulled.M).abs().max()) < 1e-10 * scale
         assert float((f - pulled.f).abs().max()) < 1e-10 * scale

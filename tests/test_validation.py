@@ -94,7 +94,7 @@ CONSTRUCTORS = {
     "Fabric damping": (lambda: tf.Fabric([BaseInertia()], damping=tf.SpeedControl()), TypeError, "damping"),
     "Fabric speed": (lambda: tf.Fabric([BaseInertia()], speed=tf.Damping()), TypeError, "speed"),
     "Leaf map": (lambda: tf.Leaf(tf.Euclidean(), tf.Euclidean()), TypeError, "map"),
-    "Leaf energy": (lambda: tf.Leaf(tf.Identity(), tf.Flat()), TypeError, "energy"),
+    "Leaf energy": (lambda: tf.Leaf(tf.Identity(), tf.geometry.Flat()), TypeError, "energy"),
     "Leaf geometry": (lambda: tf.Leaf(tf.Identity(), tf.Euclidean(), tf.Euclidean()), TypeError, "geometry"),
     "Forcing potential": (lambda: tf.Forcing(tf.Identity(), tf.Euclidean()), TypeError, "potential"),
     "Forcing gain_input": (
@@ -105,17 +105,17 @@ CONSTRUCTORS = {
     "Euclidean scale nan": (lambda: tf.Euclidean(NAN), ValueError, "scale"),
     "Euclidean scale 0": (lambda: tf.Euclidean(0.0), ValueError, "scale"),
     "Euclidean scale -1": (lambda: tf.Euclidean(-1.0), ValueError, "scale"),
-    "Isotropic weight": (lambda: tf.Isotropic(3.0), TypeError, "weight"),
+    "Isotropic weight": (lambda: tf.energy.Isotropic(3.0), TypeError, "weight"),
     "Lagrangian fn": (lambda: tf.Lagrangian(None), TypeError, "fn"),
     "Lagrangian elementwise": (lambda: tf.Lagrangian(lambda x, v: v, elementwise=1), TypeError, "elementwise"),
-    "Finsler structure": (lambda: tf.Finsler(1.0), TypeError, "structure"),
+    "Finsler structure": (lambda: tf.energy.Finsler(1.0), TypeError, "structure"),
     "Riemannian metric": (lambda: tf.Riemannian(None), TypeError, "metric"),
     "Riemannian switch": (lambda: tf.Riemannian(lambda x: x, switch=1), TypeError, "switch"),
-    "DiagonalRiemannian metric": (lambda: tf.DiagonalRiemannian("g"), TypeError, "metric"),
+    "DiagonalRiemannian metric": (lambda: tf.energy.DiagonalRiemannian("g"), TypeError, "metric"),
     "PotentialGeometry gain nan": (lambda: tf.PotentialGeometry(QuadraticPotential(), NAN), ValueError, "gain"),
     "PotentialGeometry potential": (lambda: tf.PotentialGeometry(tf.Euclidean()), TypeError, "potential"),
-    "Generator fn": (lambda: tf.Generator(2.0), TypeError, "fn"),
-    "LagrangianGeometry energy": (lambda: tf.LagrangianGeometry(tf.Flat()), TypeError, "energy"),
+    "Generator fn": (lambda: tf.geometry.Generator(2.0), TypeError, "fn"),
+    "LagrangianGeometry energy": (lambda: tf.geometry.LagrangianGeometry(tf.geometry.Flat()), TypeError, "energy"),
     "FunctionPotential fn": (lambda: tf.FunctionPotential("x"), TypeError, "fn"),
     "FabricLayer dt nan": (lambda: tf.FabricLayer(tf.Fabric([BaseInertia()]), 2, NAN), ValueError, "dt"),
     "FabricLayer method list": (
@@ -543,3 +543,19 @@ def test_unchecked_is_scoped_to_the_calling_thread():
         seen.append(data_checks())
     seen.append(data_checks())
     assert seen == [True, False, True]  # another thread keeps its checks on; the region ends with them on
+
+
+def test_every_public_forward_has_its_own_docstring():
+    """``help(X.forward)`` shows what X computes (with shapes), never torch's generic "Should be overridden"."""
+    import inspect
+
+    import torchfabrics.components as components
+    import torchfabrics.parameters as parameters
+    import torchfabrics.robots as robots
+
+    generic = inspect.getdoc(torch.nn.Module.forward)
+    modules = [tf, components, parameters, robots, tf.energy, tf.geometry, tf.maps]
+    classes = {c for m in modules for c in vars(m).values() if isinstance(c, type) and issubclass(c, torch.nn.Module)}
+    callable_ = [c for c in classes if c.forward is not torch.nn.Module.forward]  # Leaf, Forcing: terms(), no forward
+    missing = sorted(c.__name__ for c in callable_ if inspect.getdoc(c.forward) in (None, generic))
+    assert len(callable_) > 40 and missing == []

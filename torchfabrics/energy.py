@@ -64,6 +64,7 @@ class Energy(nn.Module):
         raise NotImplementedError
 
     def forward(self, x: Tensor, xd: Tensor) -> EnergyTerms:
+        """(M (B, m, m) or, elementwise, its (B, m) diagonal; f (B, m); H (B,)) at x, xd (B, m)."""
         if self.elementwise:
             return elementwise_lagrangian_terms(self.lagrangian, x, xd)
         return lagrangian_terms(self.lagrangian, x, xd)

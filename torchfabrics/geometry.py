@@ -21,6 +21,7 @@ class Geometry(nn.Module):
     """A generator h2(x, xd): (B, m), (B, m) -> (B, m)."""
 
     def forward(self, x: Tensor, xd: Tensor) -> Tensor:
+        """h2 (B, m) at x, xd (B, m)."""
         raise NotImplementedError
 
 

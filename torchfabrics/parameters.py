@@ -47,6 +47,7 @@ class Positive(nn.Module):
         self.floor = float(floor)
 
     def forward(self, raw: Tensor) -> Tensor:
+        """The constrained value of ``raw``."""
         return self.floor + F.softplus(raw)
 
     def right_inverse(self, value: Tensor) -> Tensor:
@@ -74,6 +75,7 @@ class Bounded(nn.Module):
         self.low, self.high = float(low), float(high)
 
     def forward(self, raw: Tensor) -> Tensor:
+        """The constrained value of ``raw``."""
         return self.low * torch.exp(math.log(self.high / self.low) * torch.sigmoid(raw))
 
     def right_inverse(self, value: Tensor) -> Tensor:

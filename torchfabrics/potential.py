@@ -19,6 +19,7 @@ class Potential(nn.Module):
     elementwise: bool = False
 
     def forward(self, x: Tensor) -> Tensor:
+        """psi (B,) (elementwise: the (B, m) terms) at x (B, m)."""
         raise NotImplementedError
 
     def gradient(self, x: Tensor) -> Tensor:
