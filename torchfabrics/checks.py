@@ -52,16 +52,16 @@ def check_tensor(
     ``shape`` entries: an int (exact size), a str (a named size, only for the message) or None (any).
     ``like``: dtype and device must match this tensor.
     """
-    expected = "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"
+    expected = lambda: "(" + ", ".join("*" if s is None else str(s) for s in shape) + ")"  # noqa: E731  (when raising)
     if not isinstance(value, Tensor):
-        raise TypeError(f"{name} must be a torch.Tensor of shape {expected}; got {type(value).__name__}")
+        raise TypeError(f"{name} must be a torch.Tensor of shape {expected()}; got {type(value).__name__}")
     if not value.is_floating_point():
         raise TypeError(f"{name} must be a floating-point tensor; got dtype {value.dtype}")
     if value.dtype not in FLOAT_DTYPES:
         raise TypeError(f"{name} must have dtype torch.float32 or torch.float64; got {value.dtype} (cast it first)")
     if value.ndim != len(shape) or any(isinstance(s, int) and value.shape[i] != s for i, s in enumerate(shape)):
         hint = " (add a batch dimension, e.g. x[None])" if value.ndim == len(shape) - 1 else ""
-        raise ValueError(f"{name} must have shape {expected}; got {tuple(value.shape)}{hint}")
+        raise ValueError(f"{name} must have shape {expected()}; got {tuple(value.shape)}{hint}")
     if like is not None and (value.dtype != like.dtype or value.device != like.device):
         raise TypeError(
             f"{name} must have dtype {like.dtype} on {like.device} (like q); got {value.dtype} on {value.device}"

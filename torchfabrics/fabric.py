@@ -114,7 +114,7 @@ class Forcing(nn.Module):
         if self.gain_input is None:
             return ForcingTerms(J, grad, psi)
         g = check_tensor(ctx.inputs[self.gain_input], self.gain_input, (x.shape[0],), like=x)  # (B,)
-        if not bool((g >= 0).all()):
+        if data_checks() and not bool((g >= 0).all()):  # compiled fabrics check it at their edges
             raise ValueError(f"{self.gain_input} (a potential's gain) must be >= 0")
         return ForcingTerms(J, g.unsqueeze(-1) * grad, None if psi is None else g * psi)
 

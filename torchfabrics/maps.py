@@ -44,16 +44,19 @@ class Context:
 
     def __init__(self, q: Tensor, qd: Tensor, inputs: dict):
         self.q, self.qd, self.inputs = q, qd, inputs
-        self._memo: dict = {}
+        self._memo: dict = {}  # (id(owner), tag) -> (owner, value): the owner held, so its id is never reused
 
     def __call__(self, map: TaskMap) -> Linearization:
-        return self.shared(id(map), lambda: map.linearize(self))
+        return self.shared(map, lambda: map.linearize(self))
 
-    def shared(self, key, compute: Callable):
-        """``compute()``, once per ``key`` in this context (e.g. a chain's motion, shared by its point maps)."""
-        if key not in self._memo:
-            self._memo[key] = compute()
-        return self._memo[key]
+    def shared(self, owner, compute: Callable, tag: str = ""):
+        """``compute()``, once per ``owner`` (and ``tag``) in this context (e.g. a chain's motion, shared by its
+        point maps)."""
+        key = (id(owner), tag)
+        hit = self._memo.get(key)
+        if hit is None or hit[0] is not owner:
+            hit = self._memo[key] = (owner, compute())
+        return hit[1]
 
     def inputs_of(self, map: TaskMap) -> dict:
         """The inputs ``map`` takes (``map.inputs``), by name."""

@@ -204,7 +204,7 @@ class LinkPoints(TaskMap):
         return self._linearization(self._motion(ctx), ctx.q)
 
     def _motion(self, ctx: Context) -> Motion:
-        return ctx.shared(("motion", id(self.chain)), lambda: self.chain.motion(ctx.q, ctx.qd))
+        return ctx.shared(self.chain, lambda: self.chain.motion(ctx.q, ctx.qd), "motion")
 
     def projected(self, ctx: Context, y: Tensor, u: Tensor, index, minus=None) -> Tensor:
         """Rows u_r^T J_p (B, R, n) of the Jacobian of point p = ``index[r]`` along the direction u_r, without forming
