@@ -1,6 +1,7 @@
-"""Robot models: point mass (the identity map), planar n-link arms, URDF chains."""
+"""Robot models: point mass (the identity map), planar n-link arms, URDF chains and their collision spheres."""
 
 from .chain import KinematicChain, LinkPoints
+from .collision import fit_collision_spheres
 from .panda import PANDA_READY, load_panda
 from .planar import PlanarArm, PlanarPoints
 from .robot import CollisionSpheres, Robot, load_spheres
@@ -15,6 +16,7 @@ __all__ = [
     "PlanarPoints",
     "Robot",
     "chain_from_urdf",
+    "fit_collision_spheres",
     "load_panda",
     "load_spheres",
     "load_urdf",

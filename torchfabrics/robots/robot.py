@@ -5,7 +5,7 @@ from __future__ import annotations
 
 import math
 import os
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 
@@ -74,7 +74,8 @@ def load_spheres(source, chain: KinematicChain) -> CollisionSpheres:
 class Robot:
     """A serial-chain robot: ``chain`` kinematics, joint limits ``lower``/``upper`` (n,), a ``ready``
     configuration (n,) (default: mid-limits, 0 where a limit is infinite), the ``end_link`` and optional
-    ``spheres``. Build one with ``load_urdf`` (or ``load_panda``); ``pk_chain`` is pytorch-kinematics' chain.
+    ``spheres``. Build one with ``load_urdf`` (or ``load_panda``); ``pk_chain`` is pytorch-kinematics' chain;
+    ``geometry``: chain link name -> the URDF shapes moving with it (``link_geometry``; for ``fit_collision_spheres``).
     """
 
     def __init__(
@@ -85,6 +86,7 @@ class Robot:
         spheres: CollisionSpheres | None = None,
         name: str = "robot",
         pk_chain=None,
+        geometry: Mapping[str, tuple] | None = None,
     ):
         if not isinstance(chain, KinematicChain):
             raise TypeError(f"chain must be a KinematicChain; got {type(chain).__name__}")
@@ -95,10 +97,15 @@ class Robot:
             raise TypeError(f"spheres must be a CollisionSpheres or None; got {type(spheres).__name__}")
         chain.locate(end_link)
         self.chain, self.end_link, self.spheres, self.name, self.pk_chain = chain, end_link, spheres, name, pk_chain
+        self.geometry = dict(geometry or {})
         mid = torch.where(torch.isfinite(chain.lower + chain.upper), (chain.lower + chain.upper) / 2, 0.0)
         self.ready = mid if ready is None else torch.as_tensor(ready, dtype=torch.float64).flatten()
         if self.ready.shape != (chain.n,) or not bool(((self.ready > chain.lower) & (self.ready < chain.upper)).all()):
             raise ValueError(f"ready must have shape ({chain.n},) and lie strictly inside [lower, upper]")
+
+    def with_spheres(self, spheres: CollisionSpheres) -> Robot:
+        """This robot with the collision ``spheres`` (e.g. from ``fit_collision_spheres``)."""
+        return Robot(self.chain, self.end_link, self.ready, spheres, self.name, self.pk_chain, self.geometry)
 
     @property
     def n(self) -> int:

@@ -2,9 +2,10 @@
 
 ``read_obj`` reads a triangle mesh, ``sample_surface`` draws area-weighted points with outward normals on it
 (``winding_number`` tells inside from outside), ``fit_spheres`` covers such samples with few spheres,
-``self_collision_pairs`` picks the link pairs a self-collision barrier should keep apart and ``spheres_yaml``
-writes the YAML that ``load_spheres`` reads. ``save_samples`` / ``load_samples`` keep per-link samples in an
-``.npz`` file. Nothing here is robot specific (``panda_assets`` builds the Panda's files with it).
+``grow_to_cover`` grows their radii over more samples, ``self_collision_pairs`` picks the link pairs a
+self-collision barrier should keep apart and ``spheres_yaml`` writes the YAML that ``load_spheres`` reads.
+``save_samples`` / ``load_samples`` keep per-link samples in an ``.npz`` file. Nothing here is robot specific
+(``panda_assets`` builds the Panda's files with it, ``collision`` any URDF robot's).
 
 The fit (``fit_spheres``), for samples p_i with outward unit normals n_i:
 
@@ -16,8 +17,9 @@ The fit (``fit_spheres``), for samples p_i with outward unit normals n_i:
    ball B(c, rho), so no sphere reaches more than ``margin`` past the body.
 3. Set cover: greedily take the grown candidate that covers the most samples not yet covered, until every sample
    is covered (each sample's own candidate covers it, so this ends); then a local search drops a redundant
-   sphere or exchanges two spheres for one, or three for two, while any such move exists (on the Panda's links
-   this reaches 32 spheres where greedy alone takes 42 and the exact set cover of the same candidates 30).
+   sphere or exchanges two spheres for one, or three for two (a sphere and two of its 6 nearest, any three on a
+   link of up to 7), while any such move exists (on the Panda's links this reaches 32 spheres where greedy alone
+   takes 42 and the exact set cover of the same candidates 30).
 4. Tighten: assign each sample to the chosen sphere it lies deepest in and shrink every radius to its farthest
    assigned sample, until nothing changes (radii never grow).
 
@@ -29,6 +31,7 @@ time and memory in the N samples of a link (3000: about a second per link on one
 from __future__ import annotations
 
 import itertools
+import json
 import math
 import os
 from collections.abc import Mapping
@@ -36,6 +39,7 @@ from pathlib import Path
 
 import numpy as np
 import torch
+import yaml
 from torch import Tensor
 
 from .chain import KinematicChain
@@ -125,21 +129,35 @@ def medial_balls(points, normals, chunk: int = 2048) -> tuple[Tensor, Tensor]:
     return p + r[:, None] * m, r
 
 
-def _exchange(cover: Tensor, chosen: list[int], top: int = 400) -> list[int]:
-    """Local search on a set cover (``cover`` (candidates, samples) bool, ``chosen`` candidate indices): drop a
-    redundant candidate, or replace two chosen candidates by one, or three by two, that cover what the rest
-    leaves uncovered, until no such move is left (three-for-two searches the ``top`` candidates that cover the
-    most of it)."""
-    while (better := _move(cover, chosen, top)) is not None:
+def _exchange(cover: Tensor, chosen: list[int], centers: Tensor, top: int = 400) -> list[int]:
+    """Local search on a set cover (``cover`` (candidates, samples) bool, ``chosen`` candidate indices, the
+    candidates' ``centers`` (candidates, 3)): drop a redundant candidate, or replace two chosen candidates by one,
+    or three by two, that cover what the rest leaves uncovered, until no such move is left (three-for-two tries
+    triples of a chosen candidate and two of its ``NEAR`` nearest, all triples when there are few, and searches
+    the ``top`` candidates that cover the most of it)."""
+    while (better := _move(cover, chosen, centers, top)) is not None:
         chosen = better
     return chosen
 
 
-def _move(cover: Tensor, chosen: list[int], top: int) -> list[int] | None:
+NEAR = 6  # three-for-two moves: a chosen sphere with two of its 6 nearest chosen ones
+
+
+def _groups(chosen: list[int], size: int, centers: Tensor):
+    if size < 3 or len(chosen) <= NEAR + 1:
+        return itertools.combinations(chosen, size)
+    d = torch.cdist(centers[chosen], centers[chosen]).fill_diagonal_(math.inf)
+    near = d.argsort(-1)[:, :NEAR].tolist()
+    triples = {tuple(sorted((a, b, c))) for a in range(len(chosen)) for b, c in itertools.combinations(near[a], 2)}
+    return [tuple(chosen[i] for i in triple) for triple in sorted(triples)]
+
+
+def _move(cover: Tensor, chosen: list[int], centers: Tensor, top: int) -> list[int] | None:
+    count = cover[chosen].sum(0)  # (samples,): how many chosen candidates cover each
     for size in (1, 2, 3):
-        for group in itertools.combinations(chosen, size):
+        for group in _groups(chosen, size, centers):
             rest = [k for k in chosen if k not in group]
-            need = ~cover[rest].any(0) if rest else torch.ones(cover.shape[1], dtype=torch.bool)
+            need = count == cover[list(group)].sum(0)  # what only the group covers
             if size == 1 and not bool(need.any()):
                 return rest
             hit = cover[:, need].float()  # (candidates, U)
@@ -171,7 +189,7 @@ def fit_spheres(points, normals, margin: float = 0.02, pad: float = 0.0) -> tupl
         best = int((counts @ uncovered).argmax())  # the candidate covering the most uncovered samples
         chosen.append(best)
         uncovered[cover[best]] = 0
-    chosen = _exchange(cover, chosen)
+    chosen = _exchange(cover, chosen, centers)
     c, r = centers[chosen], (rho + margin)[chosen]
     d = torch.cdist(c, p)  # (S, N)
     for _ in range(100):  # tighten: each sample to the sphere it lies deepest in, radii to the farthest one
@@ -183,6 +201,16 @@ def fit_spheres(points, normals, margin: float = 0.02, pad: float = 0.0) -> tupl
     keep = torch.zeros_like(r, dtype=torch.bool)
     keep[owner] = True  # drop a sphere that lost all its samples to the others
     return c[keep], r[keep] + pad
+
+
+def grow_to_cover(centers, radii, points) -> Tensor:
+    """``radii`` (S,) grown so that every point (P, 3) is inside a sphere: a point outside every sphere grows the
+    one it is least outside of (for surface points between the fitted samples). float64."""
+    c, r, p = _as_tensor(centers), _as_tensor(radii), _as_tensor(points)
+    d = torch.cdist(p, c)  # (P, S)
+    owner = (d - r).argmin(-1)
+    reach = d[torch.arange(len(p)), owner]
+    return r.scatter_reduce(0, owner, reach, "amax")
 
 
 def fit_link_spheres(
@@ -216,17 +244,20 @@ def self_collision_pairs(
 ) -> list[tuple[str, str]]:
     """The link pairs a self-collision barrier should keep apart: links two or more joint frames apart (closer
     ones cannot separate) whose spheres come within ``reach`` (m) of each other at one of ``samples`` uniform
-    random configurations within the limits (a pair that never gets near needs no barrier), but are more than
-    ``clearance`` times their summed radii apart at ``ready`` (n,) (the self-collision distance x = |c_a - c_b| /
-    (r_a + r_b) - 1 > clearance: a pair that is close at the ready pose would push the arm away from it).
-    ``spheres``: link name -> (centers, radii) (in the link frames). Pairs (later link, earlier link) in chain
-    order."""
+    random configurations within the limits (continuous joints: a full turn about ``ready``; a pair that never
+    gets near needs no barrier), but are more than ``clearance`` times their summed radii apart at ``ready`` (n,)
+    (the self-collision distance x = |c_a - c_b| / (r_a + r_b) - 1 > clearance: a pair that is close at the ready
+    pose would push the arm away from it). ``spheres``: link name -> (centers, radii) (in the link frames). Pairs
+    (later link, earlier link) in chain order."""
     names = list(spheres)
     frame = {link: chain.locate(link)[0] for link in names}
     names.sort(key=lambda link: frame[link])
+    ready = _as_tensor(ready).view(-1)
+    lower = torch.where(torch.isfinite(chain.lower), chain.lower, ready - math.pi)  # continuous: a full turn
+    upper = torch.where(torch.isfinite(chain.upper), chain.upper, ready + math.pi)
     g = torch.Generator().manual_seed(seed)
-    q = chain.lower + (chain.upper - chain.lower) * torch.rand(samples, chain.n, generator=g, dtype=torch.float64)
-    links, gap, summed = sphere_gaps_at(chain, spheres, torch.cat([_as_tensor(ready).view(1, -1), q]))
+    q = lower + (upper - lower) * torch.rand(samples, chain.n, generator=g, dtype=torch.float64)
+    links, gap, summed = sphere_gaps_at(chain, spheres, torch.cat([ready[None], q]))
     index = {link: torch.tensor([i for i, name in enumerate(links) if name == link]) for link in names}
     pairs = []
     for b, later in enumerate(names):
@@ -249,15 +280,24 @@ def spheres_yaml(spheres: Mapping, pairs, header: str = "", comments: Mapping | 
     lines.append("spheres:            # link name: list of [x, y, z, radius] in the link frame (m)")
     for link, (centers, radii) in spheres.items():
         note = (comments or {}).get(link)
-        lines.append(f"  {link}:" + (f"  # {note}" if note else ""))
+        lines.append(f"  {_name(link)}:" + (f"  # {note}" if note else ""))
         for center, radius in zip(_as_tensor(centers).tolist(), _as_tensor(radii).tolist(), strict=True):
             rounded = [round(v, digits) + 0.0 for v in center]  # + 0.0: no "-0.0000"
             shift = math.dist(rounded, center)  # rounding the center moves it: grow the radius by as much
             r = math.ceil((radius + shift) * scale - 1e-9) / scale
             lines.append("    - [" + ", ".join(f"{v:.{digits}f}" for v in [*rounded, r]) + "]")
     lines.append("self_collision:     # link pairs (two or more joints apart) whose spheres must stay apart")
-    lines += [f"  - [{a}, {b}]" for a, b in pairs]
+    lines += [f"  - [{_name(a)}, {_name(b)}]" for a, b in pairs]
     return "\n".join(lines) + "\n"
+
+
+def _name(link: str) -> str:
+    """A link name as YAML: plain where it reads back as itself in a key and in a flow list, else quoted."""
+    try:
+        plain = yaml.safe_load(f"{link}: [{link}]") == {link: [link]}
+    except yaml.YAMLError:
+        plain = False
+    return link if plain else json.dumps(link)
 
 
 def save_samples(path, samples: Mapping) -> None:

@@ -1,131 +1,94 @@
-"""URDF serial chains, read through pytorch-kinematics' URDF parser, as ``KinematicChain``s and ``Robot``s.
+"""URDF serial chains as ``KinematicChain``s and ``Robot``s.
 
-Joint origins and axes are taken in float64 from the parsed URDF (pytorch-kinematics' own chain rounds the
-origin angles to float32); the pytorch-kinematics ``SerialChain`` of the same links is kept on the robot.
+The URDF is read by ``urdf_xml`` (as found in the wild: encoding declarations, ``transmission``/``gazebo``/
+``ros2_control`` elements, ``package://`` meshes). Joint origins and axes are kept in float64; a pytorch-kinematics
+``SerialChain`` of the same joints is kept on the robot. The chain's joints must be revolute, continuous,
+prismatic or fixed and not mimic another joint; joints off the chain may be anything (their links' geometry is
+placed by ``link_geometry``).
 """
 
 from __future__ import annotations
 
-import math
-import os
-from pathlib import Path
-
 import pytorch_kinematics as pk
 import torch
-from pytorch_kinematics.urdf_parser_py.urdf import URDF
 
 from .chain import KinematicChain
-from .robot import Robot, load_spheres
+from .link_geometry import link_geometry
+from .robot import CollisionSpheres, Robot, load_spheres
+from .urdf_xml import Description, Joint, kinematic_xml, parse_urdf, read_urdf
 
 _MOVABLE = {"revolute": True, "continuous": True, "prismatic": False}  # movable joint type -> is revolute
 
 
-def _origin(origin) -> torch.Tensor:
-    """(4, 4) float64 transform of a URDF <origin xyz rpy> (R = Rz(yaw) Ry(pitch) Rx(roll))."""
-    T = torch.eye(4, dtype=torch.float64)
-    if origin is None:
-        return T
-    (cr, cp, cy), (sr, sp, sy) = ([f(v) for v in origin.rpy] for f in (math.cos, math.sin))
-    T[:3, :3] = torch.tensor(
-        [
-            [cy * cp, cy * sp * sr - sy * cr, cy * sp * cr + sy * sr],
-            [sy * cp, sy * sp * sr + cy * cr, sy * sp * cr - cy * sr],
-            [-sp, cp * sr, cp * cr],
-        ],
-        dtype=torch.float64,
-    )
-    T[:3, 3] = torch.tensor(origin.xyz, dtype=torch.float64)
-    return T
-
-
-def _parse(text: str) -> URDF:
-    if not isinstance(text, str):
-        raise TypeError(f"urdf text must be a str; got {type(text).__name__}")
-    try:
-        robot = URDF.from_xml_string(text)
-    except Exception as err:  # lxml and the parser raise many types
-        raise ValueError(f"malformed URDF: {type(err).__name__}: {err}") from err
-    links = {link.name for link in robot.links}
-    if not links:
-        raise ValueError("malformed URDF: it declares no <link>")
-    for joint in robot.joints:
-        for role in ("parent", "child"):
-            if getattr(joint, role) not in links:
-                raise ValueError(
-                    f"malformed URDF: joint {joint.name!r} names an undeclared {role} link {getattr(joint, role)!r}"
-                )
-        if joint.type not in (*_MOVABLE, "fixed"):
-            raise ValueError(
-                f"joint {joint.name!r} has unsupported type {joint.type!r}; supported: revolute, "
-                "continuous, prismatic, fixed"
-            )
-    return robot
-
-
-def _path(robot: URDF, end_link: str | None, root_link: str | None) -> list:
+def chain_path(urdf: Description, end_link: str | None, root_link: str | None) -> list[Joint]:
     """The joints from ``root_link`` down to ``end_link`` (defaults: the URDF root, its unique leaf link)."""
-    names = [link.name for link in robot.links]
-    parent_joint = {joint.child: joint for joint in robot.joints}
+    names, parent_joint = list(urdf.links), {joint.child: joint for joint in urdf.joints.values()}
     if root_link is None:
         roots = [name for name in names if name not in parent_joint]
         if len(roots) != 1:
-            raise ValueError(f"malformed URDF: it needs exactly one root link; found {roots}")
+            raise ValueError(f"malformed URDF {urdf.source}: it needs exactly one root link; found {roots}")
         root_link = roots[0]
     if end_link is None:
-        leaves = [name for name in names if name not in {joint.parent for joint in robot.joints}]
+        leaves = [name for name in names if name not in {joint.parent for joint in urdf.joints.values()}]
         if len(leaves) != 1:
-            raise ValueError(f"the URDF has several leaf links {leaves}; pass end_link=<one of them>")
+            raise ValueError(f"{urdf.source}: the URDF has several leaf links {leaves}; pass end_link=<one of them>")
         end_link = leaves[0]
     for arg, name in (("end_link", end_link), ("root_link", root_link)):
         if name not in names:
-            raise ValueError(f"unknown {arg} {name!r}; valid links: {names}")
+            raise ValueError(f"unknown {arg} {name!r} in {urdf.source}; valid links: {names}")
     path, link = [], end_link
     while link != root_link:
-        if link not in parent_joint:
-            raise ValueError(f"end_link {end_link!r} is not below root_link {root_link!r}")
+        if link not in parent_joint or len(path) > len(urdf.joints):
+            raise ValueError(f"end_link {end_link!r} is not below root_link {root_link!r} in {urdf.source}")
         path.append(parent_joint[link])
         link = parent_joint[link].parent
-        if len(path) > len(robot.joints):
-            raise ValueError("malformed URDF: its joints form a cycle")
+    for joint in path:
+        if joint.type not in (*_MOVABLE, "fixed"):
+            raise ValueError(
+                f"{joint.where}: unsupported type {joint.type!r} between root_link and end_link; supported: "
+                "revolute, continuous, prismatic, fixed"
+            )
+        if joint.mimic is not None and joint.type != "fixed":
+            raise ValueError(
+                f"{joint.where}: it mimics joint {joint.mimic[0]!r}; mimic joints between root_link and end_link are "
+                "not supported (choose an end_link before it)"
+            )
+    if not any(joint.type in _MOVABLE for joint in path):
+        raise ValueError(f"{urdf.source}: the chain from {root_link!r} to {end_link!r} has no movable joint")
     return path[::-1]
 
 
-def chain_from_urdf(text: str, end_link: str | None = None, root_link: str | None = None) -> KinematicChain:
-    """The ``KinematicChain`` from ``root_link`` (default: the URDF root) to ``end_link`` (default: the only leaf).
-
-    Fixed joints are folded into the next movable joint's origin (or into the link transforms after the last one).
-    Joint limits: the URDF's, +-inf for continuous joints. Raises ``ValueError`` on malformed URDF text or unknown
-    links.
-    """
-    return _chain(_parse(text), end_link, root_link)
-
-
-def _chain(robot: URDF, end_link: str | None, root_link: str | None) -> KinematicChain:
-    joints = _path(robot, end_link, root_link)
-    if not any(joint.type in _MOVABLE for joint in joints):
-        raise ValueError("the chain from root_link to end_link has no movable joint")
+def chain_of(joints: list[Joint]) -> KinematicChain:
+    """The ``KinematicChain`` of a joint path (``chain_path``). Fixed joints are folded into the next movable
+    joint's origin (or into the link transforms after the last one). Limits: +-inf for continuous joints."""
     fixed, frame = torch.eye(4, dtype=torch.float64), 0
     links = {joints[0].parent: (0, fixed)}
     origins, axes, revolute, lower, upper, names = [], [], [], [], [], []
     for joint in joints:
-        T = fixed @ _origin(joint.origin)
+        T = fixed @ torch.from_numpy(joint.origin)
         if joint.type == "fixed":
             fixed = T
         else:
-            axis = torch.tensor((0.0, 0.0, 1.0) if joint.axis is None else joint.axis, dtype=torch.float64)
+            axis = torch.tensor(joint.axis, dtype=torch.float64)
             if not bool(axis.norm() > 0):
-                raise ValueError(f"joint {joint.name!r} has a zero axis")
-            limit = joint.limit if joint.type != "continuous" else None
-            lo, hi = (None, None) if limit is None else (limit.lower, limit.upper)
+                raise ValueError(f"{joint.where}: zero axis")
             origins.append(T)
             axes.append(axis / axis.norm())
             revolute.append(_MOVABLE[joint.type])
-            lower.append(-math.inf if lo is None else float(lo))
-            upper.append(math.inf if hi is None else float(hi))
+            lower.append(joint.lower)
+            upper.append(joint.upper)
             names.append(joint.name)
             fixed, frame = torch.eye(4, dtype=torch.float64), frame + 1
         links[joint.child] = (frame, fixed)
     return KinematicChain(torch.stack(origins), torch.stack(axes), revolute, lower, upper, names, links)
+
+
+def chain_from_urdf(text: str, end_link: str | None = None, root_link: str | None = None) -> KinematicChain:
+    """The ``KinematicChain`` from ``root_link`` (default: the URDF root) to ``end_link`` (default: the only leaf)
+    of URDF ``text``. Raises ``ValueError`` on malformed URDF text or unknown links."""
+    if not isinstance(text, str):
+        raise TypeError(f"urdf text must be a str; got {type(text).__name__}")
+    return chain_of(chain_path(parse_urdf(text), end_link, root_link))
 
 
 def load_urdf(
@@ -135,20 +98,21 @@ def load_urdf(
     spheres=None,
     ready=None,
     name: str | None = None,
+    package_dirs=None,
 ) -> Robot:
-    """A ``Robot`` from a URDF file (``path``: str, PathLike or an ``importlib.resources`` file).
+    """A ``Robot`` from a URDF file (``path``: str, PathLike or an ``importlib.resources`` file), with its links'
+    collision (else visual) geometry in ``robot.geometry`` (see ``link_geometry``).
 
-    ``spheres``: optional collision-sphere YAML file (see ``torchfabrics.robots.load_spheres``); ``ready``: the
-    default configuration (n,) (default: the middle of the limits, 0 where they are infinite).
+    ``spheres``: a collision-sphere YAML file (see ``load_spheres``) or ``CollisionSpheres`` (e.g. from
+    ``fit_collision_spheres``); ``ready``: the default configuration (n,) (default: the middle of the limits, 0
+    where they are infinite); ``package_dirs``: package name -> folder, for ``package://`` mesh file names.
     """
-    if isinstance(path, str | os.PathLike):
-        path = Path(path)
-        if not path.is_file():
-            raise FileNotFoundError(f"path: no URDF file at {str(path)!r}")
-    text = path.read_text()
-    urdf = _parse(text)
-    chain = _chain(urdf, end_link, root_link)
+    urdf = read_urdf(path, package_dirs)
+    joints = chain_path(urdf, end_link, root_link)
+    chain = chain_of(joints)
     end_link = chain.link_names[-1]
-    serial = pk.build_serial_chain_from_urdf(text, end_link, chain.link_names[0])
-    collision = None if spheres is None else load_spheres(spheres, chain)
-    return Robot(chain, end_link, ready=ready, spheres=collision, name=name or urdf.name, pk_chain=serial)
+    serial = pk.build_serial_chain_from_urdf(kinematic_xml(urdf.name, joints), end_link, chain.link_names[0])
+    if spheres is not None and not isinstance(spheres, CollisionSpheres):
+        spheres = load_spheres(spheres, chain)
+    geometry = link_geometry(urdf, chain, joints)
+    return Robot(chain, end_link, ready, spheres, name or urdf.name, pk_chain=serial, geometry=geometry)
