@@ -39,7 +39,7 @@ def bench_env(env_class, num_envs: int, seconds: float, compile: bool = False) -
     for _ in range(3 if compile else 0):  # the eager first step, then the compilation
         env_step()
     step_wall, step_cpu = medians(env_step, seconds)
-    state, task = env._state, env.task
+    state, task = env.state, env.task
     scene = state.scene
     obstacles = Spheres(scene.centers, scene.radii, scene.mask)
 

@@ -16,8 +16,7 @@ import torch
 
 from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv
 from torchfabrics.envs.harness import first_episode_success, stress
-from torchfabrics.envs.panda_reach import lift_detour
-from torchfabrics.envs.policies import greedy, mixed, waypoint
+from torchfabrics.envs.policies import greedy, lift_detour, mixed, waypoint
 
 # env: (vector env, stress num_envs, stress vector steps, baseline num_envs, detour policy)
 CASES = {

@@ -1,8 +1,9 @@
 """Benchmark: one Panda fabric evaluation vs the kinematics it needs, float32, B = 1, 64, 1024, 4096.
 
-The fabric of ``examples/panda_reach.py``: base inertia, 14 joint-limit margins, posture, TCP attractor, 5 sphere
-obstacles vs the link spheres (one barrier group), damping, speed control; with 10 of the Panda's spheres (the
-issue's ~10), with all of them and with all plus the self-collision group (the counts are in the row names).
+The Panda reaching fabric (``torchfabrics.presets.panda_fabric``): base inertia, 14 joint-limit margins, posture,
+TCP attractor, 5 sphere obstacles vs the link spheres (one barrier group), damping, speed control; with 10 of the
+Panda's spheres (the issue's ~10), with all of them and with all plus the self-collision group (the counts are in
+the row names).
 "Kinematics" is what the fabric's maps need per call: positions, Jacobians and Jdot qd of the sphere centers and
 of the TCP (one shared chain motion). Prints a Markdown table of medians.
 
@@ -17,9 +18,9 @@ from functools import partial
 import torch
 
 from bench.timing import medians
-from examples.panda_reach import panda_fabric
 from torchfabrics.components import Spheres
 from torchfabrics.maps import Context, linearize
+from torchfabrics.presets import panda_fabric
 from torchfabrics.robots import CollisionSpheres, Robot, load_panda
 
 SIZES = (1, 64, 1024, 4096)

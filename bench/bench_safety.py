@@ -15,7 +15,6 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from torchfabrics.components import Spheres
 from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv
 from torchfabrics.envs.adversary import hill_climb
 from torchfabrics.envs.harness import stress
@@ -26,13 +25,6 @@ from .timing import medians
 
 ENVS = {"PointMass-v0": PointMassVectorEnv, "PlanarArm-v0": PlanarArmVectorEnv, "PandaReach-v0": PandaReachVectorEnv}
 OPTIONS = [{}, {"method": "euler"}, {"method": "rk4"}, {"rest_barrier": 0.0}, {"damping_minimum": 0.01}]
-
-
-def inputs_of(task, state, action) -> dict:
-    """The fabric's per-call inputs in a potential-mode env step (as ``FabricTask.advance``)."""
-    cfg, scene = task.config, state.scene
-    target = (scene.goal + cfg.target_scale * action).clamp(task.workspace_lo, task.workspace_hi)
-    return {"goal": target, "obstacles": Spheres(scene.centers, scene.radii, scene.mask)}
 
 
 def plain_steps(task, state, inputs):
@@ -75,8 +67,8 @@ def main() -> None:
         env.reset(seed=0)
         for _ in range(10):  # mid-episode states (the first step from rest rejects more: see the table above)
             env.step(np.zeros((256, env.task.action_dim)))
-        task, state = env.task, env._state
-        inputs = inputs_of(task, state, torch.zeros(256, task.action_dim, dtype=task.dtype))
+        task, state = env.task, env.state
+        inputs = task.command(state.scene, torch.zeros(256, task.action_dim, dtype=task.dtype)).inputs
         with torch.no_grad():  # CPU time of this thread: robust to the other core's load
             plain = medians(lambda t=task, s=state, i=inputs: plain_steps(t, s, i), 2.0)[1]
             safe = medians(lambda t=task, s=state, i=inputs: safe_steps(t, s, i), 2.0)[1]

@@ -18,8 +18,9 @@ from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
 from .compiled import CompiledStep
-from .core import FabricTask, tree_put
+from .core import FabricTask
 from .rng import episode_key
+from .state import State, tree_put
 
 RENDER_FPS = 10
 MAX_RENDERED = 16  # the vector env renders its first sub-envs only
@@ -94,6 +95,11 @@ class FabricEnv(gym.Env):
         super().reset(seed=seed)
         self._seed, self._episode, self._state = new_seed, episode, state
         return obs[0].cpu().numpy(), {}
+
+    @property
+    def state(self) -> State | None:
+        """The env's current ``State`` (batch 1; None before the first reset), read-only."""
+        return self._state
 
     def step(self, action):
         if self._state is None:
@@ -187,6 +193,11 @@ class FabricVectorEnv(VectorEnv):
         self._seeds, self._episodes, self._state = seeds, episodes, state
         self._steps = torch.zeros_like(self._steps)
         return obs.cpu().numpy(), {}
+
+    @property
+    def state(self) -> State | None:
+        """The sub-envs' current ``State`` (batch num_envs; None before the first reset), read-only."""
+        return self._state
 
     def step(self, actions):
         if self._state is None:

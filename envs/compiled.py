@@ -1,12 +1,12 @@
 """An opt-in ``torch.compile``d env step for a fixed batch: the same results as ``FabricTask.step``, faster.
 
 ``torch.compile`` fuses the fabric's chains of small elementwise ops (its eager cost is memory traffic and
-per-op overhead). The compiled region is ``FabricTask.advance(fast=True)``: every substep taken whole, with the
-safe step's acceptance test (barrier distances keep their fraction, energy does not rise, all finite) but no
-retry, and without the fabric's value checks (each would break the graph). Where every row passed every test,
-that *is* the safe step's result; otherwise the step is recomputed eagerly (``FabricTask.step``), which substeps
-the rows that need it and raises what the eager step raises. So a compiled step returns what the eager step
-returns, up to floating-point rounding.
+per-op overhead). The compiled region is ``FabricTask.transition(fast=True)`` and ``outcome``: every substep taken
+whole, with the safe step's acceptance test (barrier distances keep their fraction, energy does not rise, all
+finite) but no retry, and without the fabric's value checks (each would break the graph). Where every row passed
+every test, that *is* the safe step's result; otherwise the step is recomputed eagerly (``FabricTask.step``),
+which substeps the rows that need it and raises what the eager step raises. So a compiled step returns what the
+eager step returns, up to floating-point rounding.
 
 Compiling costs tens of seconds per batch size (cached per process); ``euler`` and ``semi_implicit``
 integrators only (RK4's stage evaluations make the graph several times larger for little gain).
@@ -21,16 +21,18 @@ from torch import Tensor
 
 from torchfabrics.checks import unchecked
 
-from .core import FabricTask, Scene, State
+from .core import FabricTask, StepResult
+from .state import Scene, State
 
 COMPILABLE_METHODS = ("euler", "semi_implicit")
 
 
-def _flat_advance(task: FabricTask, q, qd, goal, centers, radii, mask, hold, a, clipped) -> tuple:
-    """``task.advance(fast=True)`` on flat tensors (what the compiled region takes and returns)."""
-    state = State(q, qd, Scene(goal, centers, radii, mask), hold)
-    new, obs, reward, terminated, info, whole = task.advance(state, a, clipped, fast=True)
-    return new.q, new.qd, new.hold, obs, reward, terminated, info, whole
+def _fast_step(task: FabricTask, q, qd, goal, centers, radii, mask, hold, a, clipped) -> tuple:
+    """``task.outcome(task.transition(fast=True))`` on flat tensors (what the compiled region takes and returns),
+    with the transition's ``whole`` last."""
+    transition = task.transition(State(q, qd, Scene(goal, centers, radii, mask), hold), a, fast=True)
+    new, obs, reward, terminated, info = task.outcome(transition, clipped)
+    return new.q, new.qd, new.hold, obs, reward, terminated, info, transition.whole
 
 
 class CompiledStep:
@@ -45,23 +47,23 @@ class CompiledStep:
         # torch.compile caches graphs per code object, guarded on the task: with one shared code object every
         # CompiledStep in the process would add guards to one cache, until its recompile limit (8) fails.
         # A copy of the code object per instance gives each its own cache.
-        own = _flat_advance.__code__.replace()
-        advance = types.FunctionType(own, _flat_advance.__globals__, _flat_advance.__name__)
-        self._advance = torch.compile(advance, dynamic=False, fullgraph=True)
+        own = _fast_step.__code__.replace()
+        fast_step = types.FunctionType(own, _fast_step.__globals__, _fast_step.__name__)
+        self._fast_step = torch.compile(fast_step, dynamic=False, fullgraph=True)
         self._warm = False  # the first step runs eagerly: it fills the lazy caches (e.g. constants cast to the dtype)
 
-    def __call__(self, state: State, action: Tensor) -> tuple:
-        """``FabricTask.step``'s (new state, observations, rewards, terminations, info)."""
+    def __call__(self, state: State, action: Tensor) -> StepResult:
+        """``FabricTask.step``'s result."""
         if not self._warm:
             self._warm = True
             return self.task.step(state, action)
         a, clipped = self.task.check_action(action, state.q.shape[0])
         scene = state.scene
         with torch.no_grad(), unchecked():
-            q, qd, hold, obs, reward, terminated, info, whole = self._advance(
+            q, qd, hold, obs, reward, terminated, info, whole = self._fast_step(
                 self.task, state.q, state.qd, scene.goal, scene.centers, scene.radii, scene.mask, state.hold, a, clipped
             )
         finite = torch.isfinite(torch.cat([q, qd, obs, reward[:, None], info["energy"][:, None]], -1)).all()
         if not bool(finite & whole.all()):
             return self.task.step(state, action)  # the eager safe step substeps the rows that need it
-        return State(q, qd, scene, hold), obs, reward, terminated, info
+        return StepResult(State(q, qd, scene, hold), obs, reward, terminated, info)

@@ -7,6 +7,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .base import FabricVectorEnv
+from .episodes import first_episodes
 
 
 @dataclass
@@ -37,7 +38,7 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0) -> StressRes
     result = StressResult()
     env.reset(seed=seed)
     for t in range(steps):
-        actions = policy(env.task, env._state)
+        actions = policy(env.task, env.state)
         try:
             _, _, terminated, truncated, info = env.step(actions.cpu().numpy())
         except ValueError:
@@ -59,13 +60,8 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0) -> StressRes
 
 
 def first_episode_success(env: FabricVectorEnv, policy, seed: int = 0) -> tuple[np.ndarray, np.ndarray]:
-    """Run every sub-env's first episode under ``policy``; returns success (N,) bool and whether the episode
-    had a trap scene (N,) bool (its first obstacle slot, the trap's, is active)."""
-    env.reset(seed=seed)
-    trap = env._state.scene.mask[:, 0].cpu().numpy().copy()
-    ended, success = np.zeros(env.num_envs, bool), np.zeros(env.num_envs, bool)
-    for _ in range(env.max_episode_steps):
-        _, _, terminated, truncated, info = env.step(policy(env.task, env._state).cpu().numpy())
-        success |= ~ended & info["success"]
-        ended |= terminated | truncated
-    return success, trap
+    """Run the first episodes of ``env``'s sub-envs seeded ``seed + i`` under ``policy(task, state)`` (on its task:
+    ``envs.episodes.first_episodes``); returns success (N,) bool and whether the episode had a trap scene (N,) bool
+    (its first obstacle slot, the trap's, is active)."""
+    episodes = first_episodes(env.task, seed, env.num_envs, lambda state, obs: policy(env.task, state))
+    return episodes.success.cpu().numpy(), episodes.start.scene.mask[:, 0].cpu().numpy()

@@ -2,34 +2,41 @@
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
-import numpy as np
 import torch
 from torch import Tensor
 
-import torchfabrics as tf
-from torchfabrics.components import (
-    BaseInertia,
-    GoalOffset,
-    JointLimits,
-    RedundancyResolution,
-    SelfCollision,
-    SphereObstacles,
-    attractor,
-)
-from torchfabrics.robots import load_panda
+from torchfabrics import checks
+from torchfabrics.fabric import Fabric
+from torchfabrics.maps import TaskMap
+from torchfabrics.presets import PandaFabric, panda_fabric
+from torchfabrics.robots import Robot, load_panda
 
-from .base import MAX_RENDERED, FabricEnv, FabricVectorEnv
-from .core import FabricTask, Scene, State, TaskConfig, fit_circles, rest_barriers, sphere_gaps
-from .policies import target_action
-from .render import DPI, SIZE_PX
+from .base import FabricEnv, FabricVectorEnv
+from .config import TaskConfig, preset_config
+from .core import Body, FabricTask
+from .rng import Draws
+from .scene import fit_circles, span, sphere_gap, sphere_gaps
+from .state import Scene
 
 ROWS, COLUMNS = 3, 2  # the trap wall's spheres in a vertical plane through the base axis
 WALL = ROWS * COLUMNS  # obstacle slots 0..5
 EXTRA = 2  # random spheres (slots 6..7)
 TURN_STEP, TURN_STEPS = 0.05, 10  # rad: trap starts turn from the wall in up to 10 steps of 0.05 (see turn_from)
+DRAWS = Draws(
+    trap=(),  # a trap scene if < trap_fraction
+    side=(),  # the start's side of the wall
+    wall_yaw=(),
+    start_yaw=(),  # joint 1 of the start
+    goal_yaw=(),
+    goal_distance=(),  # from the base axis
+    goal_height=(),
+    start_noise=(6,),  # joints 2-7 of the start
+    wall_distance=(),
+    wall_height=(),
+    extra=(EXTRA, 5),  # per random sphere: along, side, height, radius, presence
+)
 
 
 @dataclass(frozen=True)
@@ -47,12 +54,12 @@ class PandaReachConfig(TaskConfig):
     base_inertia: float = 0.1
     posture_weight: float = 0.2  # lam of eq. 163, toward the ready pose
     attractor_gain: float = 5.0  # k of eq. 124
-    barrier_lam: float = 0.01  # sphere and self-collision metrics (x in units of the summed radii, see examples/)
+    barrier_lam: float = 0.01  # sphere and self-collision metrics (x in units of the summed radii: presets.PandaFabric)
     damping_minimum: float = 1.0  # eq. 118's B_underbar (paper 0.01), as the other envs
     damping_rate: float = 5.0
     damping_radius: float = 0.15
     speed: float = 1.5  # joint-space speed control (rad/s)
-    rest_barrier: float = 0.01  # a1 of rest_barriers on limits, obstacles and self-collision pairs
+    rest_barrier: float = 0.01  # a1 of presets.rest_barriers on limits, obstacles and self-collision pairs
     start: tuple[float, ...] = (0.0, -0.1, 0.0, -2.1, 0.0, 2.0, 0.785)  # reaching pose: TCP 0.52 m out, 0.36 m up
     start_noise: float = 0.1  # joints 2-7 start at ``start`` + uniform noise in [-0.1, 0.1]
     wall_radius: float = 0.12
@@ -71,7 +78,6 @@ class PandaReachConfig(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        checks = tf.checks
         self.check_fields(
             positive=("base_inertia", "posture_weight", "attractor_gain", "barrier_lam", "damping_minimum", "speed")
             + ("damping_rate", "wall_radius", "wall_spacing"),
@@ -92,61 +98,83 @@ def centered(k: int, spacing: float, like: Tensor) -> Tensor:
     return spacing * (torch.arange(k, dtype=like.dtype, device=like.device) - 0.5 * (k - 1))
 
 
+@dataclass(frozen=True)
+class PandaBody(Body):
+    """The Panda and its maps, shared by the fabric and the measurements."""
+
+    robot: Robot
+    points_map: TaskMap  # the link-sphere centers (B, 3 S), shared by the obstacle and self-collision groups
+    ee_map: TaskMap  # the TCP (B, 3)
+    measured_map: TaskMap  # the sphere centers and the TCP in one map (B, 3 (S + 1)), for the measurements
+    ready: Tensor  # (7,) the posture term's pose
+    sphere_radii: Tensor  # (S,) m
+    pairs: Tensor  # (C, 2) int64: the self-collision sphere pairs
+
+
 class PandaReachTask(FabricTask):
     """The Panda reaching fabric task (see ``PandaReachEnv``)."""
 
     config_class = PandaReachConfig
-    dim, n, num_obstacles, draws = 3, 7, WALL + EXTRA, 15 + 5 * EXTRA
+    dim, num_obstacles, draws = 3, WALL + EXTRA, DRAWS
+    body: PandaBody
 
-    def setup(self) -> None:
+    def setup(self) -> PandaBody:
         c, kw = self.config, {"dtype": self.dtype, "device": self.device}
-        self.robot = load_panda()
-        self.points_map = self.robot.collision_points()  # shared by the obstacle and self-collision groups
-        self.ee_map = self.robot.end_effector()
-        spheres = self.robot.spheres  # the sphere centers and the TCP in one map, for the measurements
-        offsets = torch.cat([spheres.centers, torch.zeros(1, 3, dtype=spheres.centers.dtype)])  # (S + 1, 3)
-        self.measured_map = self.robot.points([*spheres.links, self.robot.end_link], offsets)
-        self.lower, self.upper = self.robot.lower.to(**kw), self.robot.upper.to(**kw)
-        self.ready = self.robot.ready.to(**kw)
-        self.sphere_radii = self.robot.sphere_radii.to(**kw)
-        self.pairs = self.robot.self_collision_pairs.to(self.device)
-        self.workspace_lo, self.workspace_hi = torch.tensor(c.workspace_lo, **kw), torch.tensor(c.workspace_hi, **kw)
-        self.max_radius = max(c.wall_radius, c.extra_radius[1])
-
-    def build_fabric(self) -> tf.Fabric:
-        c, robot = self.config, self.robot
-        goal = GoalOffset() @ self.ee_map
-        leaf, forcing = attractor(goal, k=c.attractor_gain)
-        limits = JointLimits(robot.lower, robot.upper)
-        obstacles = SphereObstacles(self.points_map, dim=3, radii=robot.sphere_radii, lam=c.barrier_lam)
-        self_collision = SelfCollision(
-            self.points_map, robot.sphere_radii, robot.self_collision_pairs, lam=c.barrier_lam
+        robot = load_panda()
+        spheres = robot.spheres
+        offsets = torch.cat([spheres.centers, torch.zeros(1, 3, dtype=spheres.centers.dtype)])  # (S + 1, 3): + TCP
+        return PandaBody(
+            lower=robot.lower.to(**kw),
+            upper=robot.upper.to(**kw),
+            workspace_lo=torch.tensor(c.workspace_lo, **kw),
+            workspace_hi=torch.tensor(c.workspace_hi, **kw),
+            max_radius=max(c.wall_radius, c.extra_radius[1]),
+            robot=robot,
+            points_map=robot.collision_points(),
+            ee_map=robot.end_effector(),
+            measured_map=robot.points([*spheres.links, robot.end_link], offsets),
+            ready=robot.ready.to(**kw),
+            sphere_radii=robot.sphere_radii.to(**kw),
+            pairs=robot.self_collision_pairs.to(self.device),
         )
-        posture = RedundancyResolution(robot.ready, lam=c.posture_weight)
-        leaves = [BaseInertia(scale=c.base_inertia), limits, posture, leaf, obstacles, self_collision]
-        forcing = [forcing, *rest_barriers([limits, obstacles, self_collision], c.rest_barrier)]
-        damping = tf.Damping(c.damping_minimum, map=goal, rate=c.damping_rate, radius=c.damping_radius)
-        return tf.Fabric(leaves, forcing, damping, tf.SpeedControl(speed=c.speed))
+
+    @property
+    def robot(self) -> Robot:
+        return self.body.robot
+
+    @property
+    def ready(self) -> Tensor:
+        """(7,) the posture term's pose."""
+        return self.body.ready
+
+    @property
+    def sphere_radii(self) -> Tensor:
+        """(S,) the link spheres' radii (m)."""
+        return self.body.sphere_radii
+
+    def build_fabric(self) -> Fabric:
+        b = self.body
+        config = preset_config(PandaFabric, self.config)
+        return panda_fabric(b.robot, config, points=b.points_map, end_effector=b.ee_map)
 
     def end_effector(self, q: Tensor) -> Tensor:
-        return self.ee_map(q)
+        return self.body.ee_map(q)
 
     def body_points(self, q: Tensor) -> Tensor:
-        return self.points_map(q).view(q.shape[0], -1, 3)
+        return self.body.points_map(q).view(q.shape[0], -1, 3)
 
     def clearance(self, q: Tensor, scene: Scene, points: Tensor | None = None) -> Tensor:
         """Smallest surface distance (B,) between the link spheres (``points`` (B, S, 3), default: at q) and the
         obstacles, and between the spheres of the self-collision pairs (m)."""
         points, r = self.body_points(q) if points is None else points, self.sphere_radii  # (B, S, 3), (S,)
         gap = sphere_gaps(points, scene.centers, scene.radii, scene.mask, r)  # (B, S, K)
-        i, j = self.pairs.unbind(-1)
-        pair = [points[:, i, k] - points[:, j, k] for k in range(3)]  # (B, C) each
-        self_gap = torch.sqrt(pair[0] * pair[0] + pair[1] * pair[1] + pair[2] * pair[2]) - r[i] - r[j]  # (B, C)
+        i, j = self.body.pairs.unbind(-1)
+        self_gap = sphere_gap(points[:, i], points[:, j], r[i]) - r[j]  # (B, C)
         return torch.minimum(gap.flatten(1).amin(-1), self_gap.amin(-1))
 
     def kinematics(self, q: Tensor) -> tuple[Tensor, Tensor]:
         """The link-sphere centers (B, S, 3) and the TCP (B, 3) from one forward kinematics."""
-        y = self.measured_map(q).view(q.shape[0], -1, 3)  # (B, S + 1, 3)
+        y = self.body.measured_map(q).view(q.shape[0], -1, 3)  # (B, S + 1, 3)
         return y[:, :-1], y[:, -1]
 
     def skeleton(self, q: Tensor) -> Tensor:
@@ -174,29 +202,29 @@ class PandaReachTask(FabricTask):
         q[:, 0] += torch.where(turn, angle.gather(1, first[:, None])[:, 0], torch.zeros_like(q[:, 0]))
         return q
 
-    def sample(self, u: Tensor) -> tuple[Tensor, Scene]:
-        c, B = self.config, u.shape[0]
-        span = lambda x, lo, hi: lo + (hi - lo) * x  # noqa: E731
-        trap = u[:, 0] < c.trap_fraction  # (B,)
-        side = torch.where(u[:, 1] < 0.5, -1.0, 1.0).to(u.dtype)  # (B,): the start's side of the wall
-        wall_yaw = span(u[:, 2], -c.wall_yaw, c.wall_yaw)
+    def sample(self, u) -> tuple[Tensor, Scene]:
+        c, B = self.config, u.trap.shape[0]
+        dtype, device = u.trap.dtype, u.trap.device
+        trap = u.trap < c.trap_fraction  # (B,)
+        side = torch.where(u.side < 0.5, -1.0, 1.0).to(dtype)  # (B,): the start's side of the wall
+        wall_yaw = span(u.wall_yaw, -c.wall_yaw, c.wall_yaw)
         # trap: start and goal on either side of the wall; open: anywhere in front
-        start_yaw = torch.where(trap, wall_yaw + side * span(u[:, 3], *c.trap_yaw), span(u[:, 3], -1.2, 1.2))
-        goal_yaw = torch.where(trap, wall_yaw - side * span(u[:, 4], *c.trap_yaw), span(u[:, 4], -1.4, 1.4))
-        goal_rho = torch.where(trap, span(u[:, 5], *c.goal_distance), span(u[:, 5], 0.3, 0.7))
-        goal_z = torch.where(trap, span(u[:, 6], *c.goal_height), span(u[:, 6], 0.1, 0.7))
+        start_yaw = torch.where(trap, wall_yaw + side * span(u.start_yaw, *c.trap_yaw), span(u.start_yaw, -1.2, 1.2))
+        goal_yaw = torch.where(trap, wall_yaw - side * span(u.goal_yaw, *c.trap_yaw), span(u.goal_yaw, -1.4, 1.4))
+        goal_rho = torch.where(trap, span(u.goal_distance, *c.goal_distance), span(u.goal_distance, 0.3, 0.7))
+        goal_z = torch.where(trap, span(u.goal_height, *c.goal_height), span(u.goal_height, 0.1, 0.7))
         goal = torch.stack([goal_rho * goal_yaw.cos(), goal_rho * goal_yaw.sin(), goal_z], -1)  # (B, 3)
-        start = torch.as_tensor(c.start, dtype=u.dtype, device=u.device)
-        q = torch.cat([start_yaw[:, None], start[1:] + c.start_noise * (2 * u[:, 7:13] - 1)], -1)  # (B, 7)
+        start = torch.as_tensor(c.start, dtype=dtype, device=device)
+        q = torch.cat([start_yaw[:, None], start[1:] + c.start_noise * (2 * u.start_noise - 1)], -1)  # (B, 7)
         # the trap wall: ROWS x COLUMNS spheres in the vertical plane at wall_yaw
-        rho, z = span(u[:, 13], *c.wall_distance), span(u[:, 14], *c.wall_height)
-        rhos = rho[:, None] + centered(COLUMNS, c.wall_spacing, u).repeat_interleave(ROWS)  # (B, WALL): by column
-        zs = z[:, None] + centered(ROWS, c.wall_spacing, u).repeat(COLUMNS)
+        rho, z = span(u.wall_distance, *c.wall_distance), span(u.wall_height, *c.wall_height)
+        rhos = rho[:, None] + centered(COLUMNS, c.wall_spacing, rho).repeat_interleave(ROWS)  # (B, WALL): by column
+        zs = z[:, None] + centered(ROWS, c.wall_spacing, rho).repeat(COLUMNS)
         direction = torch.stack([wall_yaw.cos(), wall_yaw.sin()], -1)  # (B, 2)
         wall = torch.cat([rhos[..., None] * direction[:, None], zs[..., None]], -1)  # (B, WALL, 3)
         q = self.turn_from(q, wall, trap, side)
         # random spheres: near the start-goal segment in open scenes, anywhere in front in trap scenes
-        e = u[:, 15:].view(B, EXTRA, 5)  # along, side, height, radius, presence
+        e = u.extra  # (B, EXTRA, 5)
         ee = self.end_effector(q)
         along = ee[:, None] + span(e[..., 0:1], 0.3, 0.7) * (goal - ee)[:, None]  # (B, EXTRA, 3)
         near = along + 0.15 * (2 * e[..., 1:4] - 1)
@@ -205,68 +233,13 @@ class PandaReachTask(FabricTask):
         )  # (B, EXTRA, 3)
         extra = torch.where(trap[:, None, None], anywhere, near)
         centers = torch.cat([wall, extra], 1)  # (B, K, 3)
-        wall_radii = torch.full((B, WALL), c.wall_radius, dtype=u.dtype, device=u.device)
+        wall_radii = torch.full((B, WALL), c.wall_radius, dtype=dtype, device=device)
         radii = torch.cat([wall_radii, span(e[..., 3], *c.extra_radius)], 1)
         mask = torch.cat([trap[:, None].expand(B, WALL), e[..., 4] < 0.7], 1)
         free = torch.cat([self.body_points(q), goal[:, None]], 1)  # (B, S + 1, 3)
         room = torch.full_like(radii, float("inf"))
         radii, mask = fit_circles(centers, radii, mask, WALL, free, room, c)
         return q, Scene(goal, centers, radii, mask)
-
-
-def lift_detour(
-    task: PandaReachTask, state: State, gen: torch.Generator | None = None, block: float = 0.1, lift: float = 0.15
-) -> Tensor:
-    """A scripted detour over the obstacles: while the segment from the TCP to the goal passes within
-    ``block`` (m) of an active sphere, target the point ``lift`` (m) above the highest blocking sphere's top,
-    horizontally at the goal; else the goal. It reads the true scene: a reference, not an agent."""
-    scene, ee = state.scene, task.end_effector(state.q)
-    seg = scene.goal - ee  # (B, 3)
-    length2 = (seg * seg).sum(-1, keepdim=True).clamp_min(1e-12)
-    t = (((scene.centers - ee[:, None]) * seg[:, None]).sum(-1) / length2).clamp(0, 1)  # (B, K)
-    closest = ee[:, None] + t[..., None] * seg[:, None]  # (B, K, 3): the segment's points nearest the centers
-    gap = torch.linalg.vector_norm(closest - scene.centers, dim=-1) - scene.radii  # (B, K)
-    blocking = scene.mask & (gap < block)
-    top = torch.where(blocking, scene.centers[..., 2] + scene.radii, torch.full_like(gap, -math.inf)).amax(-1)
-    over = torch.cat([scene.goal[:, :2], (top + lift)[:, None]], -1)  # (B, 3)
-    return target_action(task, state, torch.where(blocking.any(-1, keepdim=True), over, scene.goal))
-
-
-def draw_scene(ax, task: PandaReachTask, state: State, index: int, trails=()) -> None:
-    """Draw sub-env ``index`` on the 3-D axes ``ax``: obstacles, goal, the arm's joints and TCP; ``trails``:
-    (points (T, 3), color, label) paths to overlay."""
-    lo, hi = task.workspace_lo.cpu().numpy(), task.workspace_hi.cpu().numpy()
-    scene = state.scene
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 16), np.linspace(0, np.pi, 9))
-    unit = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])  # (3, 9, 16)
-    centers, radii = scene.centers[index].cpu().numpy(), scene.radii[index].cpu().numpy()
-    for center, radius, active in zip(centers, radii, scene.mask[index].cpu().numpy(), strict=True):
-        if active:
-            ax.plot_surface(*(center[:, None, None] + radius * unit), color="tab:gray", alpha=0.5, linewidth=0)
-    for points, color, label in trails:
-        ax.plot(*points.T, "-", color=color, lw=2, label=label)
-    ax.scatter(*scene.goal[index].cpu().numpy(), marker="*", s=200, color="tab:green")
-    arm = task.skeleton(state.q[index : index + 1])[0].detach().cpu().numpy()  # (n + 2, 3)
-    ax.plot(*arm.T, "-o", color="tab:blue", lw=3, markersize=4)
-    ax.set(
-        xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]), xticklabels=[], yticklabels=[], zticklabels=[]
-    )
-    ax.set_box_aspect(tuple(hi - lo), zoom=1.3)
-    ax.view_init(elev=20, azim=-35)
-    if trails:
-        ax.legend(loc="upper left", fontsize=8)
-
-
-def render_frame(task: PandaReachTask, state: State, index: int) -> np.ndarray:
-    """A (SIZE_PX, SIZE_PX, 3) uint8 frame of sub-env ``index`` (matplotlib's 3-D projection, Agg canvas)."""
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    fig = Figure(figsize=(SIZE_PX / DPI, SIZE_PX / DPI), dpi=DPI)
-    canvas = FigureCanvasAgg(fig)
-    draw_scene(fig.add_axes((0, 0, 1, 1), projection="3d"), task, state, index)
-    canvas.draw()
-    return np.asarray(canvas.buffer_rgba())[..., :3].copy()
 
 
 class PandaReachEnv(FabricEnv):
@@ -349,52 +322,8 @@ class PandaReachEnv(FabricEnv):
 
     task_class = PandaReachTask
 
-    def render(self):
-        if self.render_mode is None or self._state is None:
-            return super().render()  # warns or raises
-        return render_frame(self.task, self._state, 0)
-
 
 class PandaReachVectorEnv(FabricVectorEnv):
     """The native batched ``PandaReachEnv``: one batched fabric evaluation per substep for all sub-envs."""
 
     task_class = PandaReachTask
-
-    def render(self):
-        if self.render_mode is None or self._state is None:
-            return super().render()
-        return tuple(render_frame(self.task, self._state, i) for i in range(min(self.num_envs, MAX_RENDERED)))
-
-
-def main() -> None:
-    """``python -m torchfabrics.envs.panda_reach --out docs/img``: a trap scene with the TCP paths of the greedy
-    policy and of the scripted detour (``panda_trap.png``)."""
-    import argparse
-    from pathlib import Path
-
-    from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from matplotlib.figure import Figure
-
-    from .policies import greedy
-    from .render import end_effector_path
-
-    parser = argparse.ArgumentParser(description="draw the PandaReach-v0 trap figure")
-    parser.add_argument("--out", type=Path, default=Path("outputs"))
-    parser.add_argument("--seed", type=int, default=1)
-    args = parser.parse_args()
-    env = PandaReachVectorEnv(num_envs=1, trap_fraction=1.0)
-    trap, start = end_effector_path(env, greedy, args.seed)
-    solved, _ = end_effector_path(env, lift_detour, args.seed)
-    fig = Figure(figsize=(4.5, 4.5), dpi=DPI)
-    canvas = FigureCanvasAgg(fig)
-    ax = fig.add_axes((0, 0, 1, 0.93), projection="3d")
-    draw_scene(ax, env.task, start, 0, [(trap, "tab:red", "target = goal"), (solved, "tab:green", "detour")])
-    fig.suptitle("PandaReach-v0: a sphere wall between start and goal", fontsize=10)
-    args.out.mkdir(parents=True, exist_ok=True)
-    canvas.draw()
-    fig.savefig(args.out / "panda_trap.png")
-    print(f"wrote {args.out / 'panda_trap.png'}")
-
-
-if __name__ == "__main__":
-    main()

@@ -8,25 +8,34 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-import torchfabrics as tf
-from torchfabrics.components import (
-    BaseInertia,
-    FloorAvoidance,
-    GoalOffset,
-    JointLimits,
-    RedundancyResolution,
-    SegmentObstacles,
-    attractor,
-    closest_on_segments,
-    segment_gaps,
-)
+from torchfabrics import checks
+from torchfabrics.components import closest_on_segments, segment_gaps
+from torchfabrics.fabric import Fabric
+from torchfabrics.maps import TaskMap
+from torchfabrics.presets import PlanarArmFabric, planar_arm_fabric
 from torchfabrics.robots import PlanarArm
 
 from .base import FabricEnv, FabricVectorEnv
-from .core import FabricTask, Scene, TaskConfig, fit_circles, rest_barriers
+from .config import TaskConfig, preset_config
+from .core import Body, FabricTask
+from .rng import Draws
+from .scene import fit_circles, span
+from .state import Scene
 
 WALL = 3  # stacked circles of a trap wall (obstacle slots 0..2)
 EXTRA = 3  # random circles (slots 3..5)
+DRAWS = Draws(
+    trap=(),  # a trap scene if < trap_fraction
+    side=(),  # the wall and goal are left or right of the base
+    wall_x=(),
+    goal_behind=(),  # trap goal beyond the wall
+    goal_height=(),
+    goal_angle=(),  # open goal in the reachable annulus
+    goal_radius=(),
+    start=(3,),  # the folded start's joint angles
+    spare=(2,),  # unused (keeps the later draws' numbers)
+    extra=(EXTRA, 4),  # per random circle: x, y, radius, presence
+)
 
 
 @dataclass(frozen=True)
@@ -62,7 +71,6 @@ class PlanarArmConfig(TaskConfig):
 
     def __post_init__(self) -> None:
         super().__post_init__()
-        checks = tf.checks
         self.check_fields(
             positive=("base_height", "posture_weight", "speed", "attractor_gain", "damping_minimum", "damping_rate")
             + ("wall_radius", "wall_spacing"),
@@ -82,45 +90,55 @@ class PlanarArmConfig(TaskConfig):
                 raise ValueError(f"ready[{i}] must lie strictly inside (lower[{i}], upper[{i}]); got {r}")
 
 
+@dataclass(frozen=True)
+class PlanarArmBody(Body):
+    """The arm and its maps, shared by the fabric and the measurements."""
+
+    arm: PlanarArm
+    ee_map: TaskMap  # the end effector (B, 2)
+    joints_map: TaskMap  # the base, the joints and the tip (B, 2 (n + 1)): the links' segments
+    points_map: TaskMap  # the floor barrier's points (B, 2 n points_per_link)
+
+
 class PlanarArmTask(FabricTask):
     """The planar-arm fabric task (see ``PlanarArmEnv``)."""
 
     config_class = PlanarArmConfig
-    num_obstacles, draws = WALL + EXTRA, 12 + 4 * EXTRA
+    num_obstacles, draws = WALL + EXTRA, DRAWS
+    body: PlanarArmBody
 
-    def setup(self) -> None:
+    def setup(self) -> PlanarArmBody:
         c, kw = self.config, {"dtype": self.dtype, "device": self.device}
-        self.n = len(c.lengths)
-        self.arm = PlanarArm(c.lengths, c.lower, c.upper, base=(0.0, c.base_height))
-        self.ee_map = self.arm.end_effector().to(**kw)
-        self.joints_map = self.arm.joint_points().to(**kw)  # base, joints, tip: the links' segments
-        self.points_map = self.arm.link_points(c.points_per_link).to(**kw)  # the floor barrier's points
-        self.lower, self.upper = torch.tensor(c.lower, **kw), torch.tensor(c.upper, **kw)
+        arm = PlanarArm(c.lengths, c.lower, c.upper, base=(0.0, c.base_height))
         reach = sum(c.lengths)
-        self.workspace_lo = torch.tensor([-reach - 0.2, -0.2], **kw)
-        self.workspace_hi = torch.tensor([reach + 0.2, reach + c.base_height + 0.2], **kw)
-        self.max_radius = max(c.wall_radius, c.extra_radius[1])
+        return PlanarArmBody(
+            lower=torch.tensor(c.lower, **kw),
+            upper=torch.tensor(c.upper, **kw),
+            workspace_lo=torch.tensor([-reach - 0.2, -0.2], **kw),
+            workspace_hi=torch.tensor([reach + 0.2, reach + c.base_height + 0.2], **kw),
+            max_radius=max(c.wall_radius, c.extra_radius[1]),
+            arm=arm,
+            ee_map=arm.end_effector().to(**kw),
+            joints_map=arm.joint_points().to(**kw),
+            points_map=arm.link_points(c.points_per_link).to(**kw),
+        )
 
-    def build_fabric(self) -> tf.Fabric:
-        c = self.config
-        goal = GoalOffset() @ self.ee_map
-        leaf, forcing = attractor(goal, k=c.attractor_gain)
-        # obstacles: the true links (segments between the joints), not points on them (a link passes between
-        # points 0.4 m apart through a circle of radius 0.15); the floor: points that include every joint and
-        # the tip, a straight link's lowest points, so the floor barrier keeps the whole link above the floor
-        limits, obstacles = JointLimits(c.lower, c.upper), SegmentObstacles(self.joints_map, dim=2)
-        floor = FloorAvoidance(self.points_map, dim=2)
-        leaves = [BaseInertia(), limits, obstacles, floor, RedundancyResolution(c.ready, c.posture_weight), leaf]
-        forcing = [forcing, *rest_barriers([limits, obstacles, floor], c.rest_barrier)]
-        damping = tf.Damping(c.damping_minimum, map=goal, rate=c.damping_rate, radius=c.damping_radius)
-        return tf.Fabric(leaves, forcing, damping, tf.SpeedControl(speed=c.speed))
+    @property
+    def points_map(self) -> TaskMap:
+        """The floor barrier's points (``body.points_map``)."""
+        return self.body.points_map
+
+    def build_fabric(self) -> Fabric:
+        b = self.body
+        config = preset_config(PlanarArmFabric, self.config)
+        return planar_arm_fabric(b.arm, config, b.ee_map, b.joints_map, b.points_map)
 
     def end_effector(self, q: Tensor) -> Tensor:
-        return self.ee_map(q)
+        return self.body.ee_map(q)
 
     def body_points(self, q: Tensor) -> Tensor:
         """The base, the joints and the tip (B, n + 1, 2): the ends of the links' segments."""
-        return self.joints_map(q).view(q.shape[0], -1, 2)
+        return self.body.joints_map(q).view(q.shape[0], -1, 2)
 
     def kinematics(self, q: Tensor) -> tuple[Tensor, Tensor]:
         """The links' end points (B, n + 1, 2) and the end effector (their last, B, 2) from one forward kinematics."""
@@ -144,27 +162,29 @@ class PlanarArmTask(FabricTask):
     def render_boundaries(self) -> list[tuple[str, object]]:
         return [("floor", 0.0)]
 
-    def sample(self, u: Tensor) -> tuple[Tensor, Scene]:
-        c, B = self.config, u.shape[0]
-        span = lambda x, lo, hi: lo + (hi - lo) * x  # noqa: E731
-        trap = u[:, 0] < c.trap_fraction
-        side = torch.where(u[:, 1] < 0.5, -1.0, 1.0).to(u.dtype)  # (B,): the wall and goal are left or right
-        wall_x = span(u[:, 2], *c.wall_x)
-        heights = c.wall_radius + c.wall_spacing * torch.arange(WALL, dtype=u.dtype, device=u.device)
+    def sample(self, u) -> tuple[Tensor, Scene]:
+        c, B = self.config, u.trap.shape[0]
+        dtype, device = u.trap.dtype, u.trap.device
+        trap = u.trap < c.trap_fraction
+        side = torch.where(u.side < 0.5, -1.0, 1.0).to(dtype)  # (B,): the wall and goal are left or right
+        wall_x = span(u.wall_x, *c.wall_x)
+        heights = c.wall_radius + c.wall_spacing * torch.arange(WALL, dtype=dtype, device=device)
         wall = torch.stack([(side * wall_x)[:, None].expand(B, WALL), heights.expand(B, WALL)], -1)  # (B, WALL, 2)
-        goal_trap = torch.stack([side * (wall_x + span(u[:, 3], *c.goal_behind)), span(u[:, 4], *c.goal_height)], -1)
+        behind = side * (wall_x + span(u.goal_behind, *c.goal_behind))
+        goal_trap = torch.stack([behind, span(u.goal_height, *c.goal_height)], -1)
         # open scenes: the goal anywhere in a reachable annulus above the floor
-        angle, radius = span(u[:, 5], 0.25, math.pi - 0.25), span(u[:, 6], 1.0, 0.9 * sum(c.lengths))
+        angle, radius = span(u.goal_angle, 0.25, math.pi - 0.25), span(u.goal_radius, 1.0, 0.9 * sum(c.lengths))
         goal_open = torch.stack([radius * angle.cos(), c.base_height + radius * angle.sin()], -1)
         goal = torch.where(trap[:, None], goal_trap, goal_open)
         # start: folded low on the wall's side of the base (mirrored for the left side)
-        folded = torch.stack([span(u[:, 7], 2.05, 2.35), span(u[:, 8], -2.35, -2.05), span(u[:, 9], -1.8, -1.4)], -1)
+        s = u.start
+        folded = torch.stack([span(s[:, 0], 2.05, 2.35), span(s[:, 1], -2.35, -2.05), span(s[:, 2], -1.8, -1.4)], -1)
         mirrored = torch.stack([math.pi - folded[:, 0], -folded[:, 1], -folded[:, 2]], -1)
         q = torch.where(side[:, None] > 0, folded, mirrored)
-        e = u[:, 12:].view(B, EXTRA, 4)  # x, y, radius, presence
+        e = u.extra  # (B, EXTRA, 4)
         extra = torch.stack([span(e[..., 0], -2.2, 2.2), span(e[..., 1], 0.3, 2.3)], -1)
         centers = torch.cat([wall, extra], 1)
-        wall_radii = torch.full((B, WALL), c.wall_radius, dtype=u.dtype, device=u.device)
+        wall_radii = torch.full((B, WALL), c.wall_radius, dtype=dtype, device=device)
         radii = torch.cat([wall_radii, span(e[..., 2], *c.extra_radius)], 1)
         mask = torch.cat([trap[:, None].expand(B, WALL), e[..., 3] < 0.7], 1)
         # the start arm's points closest to each center (so that fit_circles measures the true link distances)

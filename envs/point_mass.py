@@ -8,14 +8,29 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
-import torchfabrics as tf
-from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, attractor
+from torchfabrics.fabric import Fabric
+from torchfabrics.presets import PointMassFabric, point_mass_fabric
 
 from .base import FabricEnv, FabricVectorEnv
-from .core import FabricTask, Scene, TaskConfig, fit_circles, rest_barriers
+from .config import TaskConfig, preset_config
+from .core import Body, FabricTask
+from .rng import Draws
+from .scene import fit_circles, span
+from .state import Scene
 
 CUP = 7  # circles in a trap cup (obstacle slots 0..6), overlapping: their notches are obtuse
 EXTRA = 3  # random circles (slots 7..9)
+DRAWS = Draws(
+    trap=(),  # a trap scene if < trap_fraction
+    cup_center=(2,),
+    cup_axis=(),
+    aim=(),  # the trap start's direction noise
+    start_distance=(1,),  # trap start and goal distances from the cup center
+    goal_distance=(1,),
+    start=(2,),  # open scenes' start and goal
+    goal=(2,),
+    extra=(EXTRA, 5),  # per random circle: along, side (x), y, radius, presence
+)
 
 
 @dataclass(frozen=True)
@@ -43,7 +58,7 @@ class PointMassConfig(TaskConfig):
     aim_noise: float = 0.35  # trap episodes: start direction noise (rad) around the cup axis
     barrier_gain: float = 0.25  # limit/obstacle geometry gain (eq. 132, 140; paper 0.25)
     barrier_lam: float = 0.25  # limit/obstacle energy metric (eq. 134; paper 0.25)
-    rest_barrier: float = 0.002  # a1 of the fixed repulsive potential on limits and obstacles (see rest_barriers)
+    rest_barrier: float = 0.002  # a1 of the fixed repulsive potential on limits and obstacles (presets.rest_barriers)
     max_episode_steps: int = 150
 
     def __post_init__(self) -> None:
@@ -71,25 +86,15 @@ class PointMassTask(FabricTask):
     """The point-mass fabric task (see ``PointMassEnv``)."""
 
     config_class = PointMassConfig
-    n, num_obstacles, draws = 2, CUP + EXTRA, 11 + 5 * EXTRA
+    num_obstacles, draws = CUP + EXTRA, DRAWS
 
-    def setup(self) -> None:
+    def setup(self) -> Body:
         c, kw = self.config, {"dtype": self.dtype, "device": self.device}
-        self.lower, self.upper = torch.full((2,), -c.limit, **kw), torch.full((2,), c.limit, **kw)
-        self.workspace_lo, self.workspace_hi = torch.full((2,), -c.workspace, **kw), torch.full((2,), c.workspace, **kw)
-        self.max_radius = max(c.circle_radius, c.extra_radius[1])
+        limit, workspace = torch.full((2,), c.limit, **kw), torch.full((2,), c.workspace, **kw)
+        return Body(-limit, limit, -workspace, workspace, max(c.circle_radius, c.extra_radius[1]))
 
-    def build_fabric(self) -> tf.Fabric:
-        c = self.config
-        goal = GoalOffset()
-        leaf, forcing = attractor(goal, k=c.attractor_gain, m_lo=c.attractor_far_weight)
-        barrier = {"gain": c.barrier_gain, "lam": c.barrier_lam}
-        limits = JointLimits([-c.limit] * 2, [c.limit] * 2, **barrier)
-        obstacles = SphereObstacles(dim=2, **barrier)
-        leaves = [BaseInertia(), limits, obstacles, leaf]
-        forcing = [forcing, *rest_barriers([limits, obstacles], c.rest_barrier)]
-        damping = tf.Damping(c.damping_minimum, map=goal, rate=c.damping_rate, radius=c.damping_radius)
-        return tf.Fabric(leaves, forcing, damping, tf.SpeedControl(speed=c.speed))
+    def build_fabric(self) -> Fabric:
+        return point_mass_fabric(preset_config(PointMassFabric, self.config))
 
     def end_effector(self, q: Tensor) -> Tensor:
         return q
@@ -101,23 +106,22 @@ class PointMassTask(FabricTask):
         L = self.config.limit
         return [("box", ((-L, -L), (L, L)))]
 
-    def sample(self, u: Tensor) -> tuple[Tensor, Scene]:
-        c, B = self.config, u.shape[0]
-        span = lambda x, lo, hi: lo + (hi - lo) * x  # noqa: E731
-        trap = u[:, 0] < c.trap_fraction  # (B,)
+    def sample(self, u) -> tuple[Tensor, Scene]:
+        c, B = self.config, u.trap.shape[0]
+        trap = u.trap < c.trap_fraction  # (B,)
         # trap: a cup of CUP circles open toward the start, its bottom between start and goal
-        center = span(u[:, 1:3], -0.4, 0.4)  # (B, 2)
-        axis = 2 * math.pi * u[:, 3]
-        phi = axis[:, None] + torch.linspace(-0.5 * math.pi, 0.5 * math.pi, CUP, dtype=u.dtype, device=u.device)
+        center = span(u.cup_center, -0.4, 0.4)  # (B, 2)
+        axis = 2 * math.pi * u.cup_axis
+        phi = axis[:, None] + torch.linspace(-0.5 * math.pi, 0.5 * math.pi, CUP, dtype=axis.dtype, device=axis.device)
         cup = center[:, None] + c.cup_radius * circle(phi)  # (B, CUP, 2)
-        aim = axis + span(u[:, 4], -c.aim_noise, c.aim_noise)
-        start_trap = center - span(u[:, 5:6], *c.trap_distance) * circle(aim)
-        goal_trap = center + span(u[:, 6:7], *c.trap_distance) * circle(axis)
+        aim = axis + span(u.aim, -c.aim_noise, c.aim_noise)
+        start_trap = center - span(u.start_distance, *c.trap_distance) * circle(aim)
+        goal_trap = center + span(u.goal_distance, *c.trap_distance) * circle(axis)
         # open scenes: start and goal anywhere, random circles near the line between them
         box = c.limit - 0.5
-        start = torch.where(trap[:, None], start_trap, span(u[:, 7:9], -box, box))
-        goal = torch.where(trap[:, None], goal_trap, span(u[:, 9:11], -box, box))
-        e = u[:, 11:].view(B, EXTRA, 5)  # along, side (x), y, radius, presence
+        start = torch.where(trap[:, None], start_trap, span(u.start, -box, box))
+        goal = torch.where(trap[:, None], goal_trap, span(u.goal, -box, box))
+        e = u.extra  # (B, EXTRA, 5)
         along = start[:, None] + span(e[..., 0:1], 0.3, 0.7) * (goal - start)[:, None]
         side = torch.stack([-(goal - start)[:, 1], (goal - start)[:, 0]], -1)[:, None]  # (B, 1, 2)
         near = along + span(e[..., 1:2], -0.3, 0.3) * side

@@ -5,10 +5,14 @@ They read the true state (goal, obstacles), so they are references, not agents.
 
 from __future__ import annotations
 
+import math
+
 import torch
 from torch import Tensor
 
-from .core import FabricTask, State
+from .core import FabricTask
+from .scene import sphere_gap
+from .state import State
 
 
 def greedy(task: FabricTask, state: State, gen: torch.Generator | None = None) -> Tensor:
@@ -32,8 +36,7 @@ def adversarial_targets(task: FabricTask, state: State) -> Tensor:
     """Targets (B, 3, d) that push toward a violation: the nearest obstacle's center, the workspace corner
     beyond the nearest limits, and a point far beyond the robot, away from the nearest obstacle."""
     scene, ee = state.scene, task.end_effector(state.q)
-    gap = torch.linalg.vector_norm(ee[:, None] - scene.centers, dim=-1) - scene.radii  # (B, K)
-    gap = torch.where(scene.mask, gap, torch.full_like(gap, float("inf")))
+    gap = sphere_gap(ee[:, None], scene.centers, scene.radii, scene.mask)  # (B, K)
     nearest = scene.centers[torch.arange(ee.shape[0]), gap.argmin(-1)]  # (B, d) (slot 0 if none is active)
     mid = 0.5 * (task.workspace_lo + task.workspace_hi)
     corner = torch.where(ee > mid, task.workspace_hi, task.workspace_lo)
@@ -86,6 +89,16 @@ def mixed(num_envs: int, seed: int = 0):
     return policy
 
 
+def blocking(task: FabricTask, state: State, block: float) -> Tensor:
+    """(B, K) bool: the active obstacles within ``block`` (m) of the segment from the end effector to the goal."""
+    scene, ee = state.scene, task.end_effector(state.q)
+    seg = scene.goal - ee  # (B, d)
+    length2 = (seg * seg).sum(-1, keepdim=True).clamp_min(1e-12)
+    t = (((scene.centers - ee[:, None]) * seg[:, None]).sum(-1) / length2).clamp(0, 1)  # (B, K)
+    closest = ee[:, None] + t[..., None] * seg[:, None]  # (B, K, d): the segment's points nearest the centers
+    return sphere_gap(closest, scene.centers, scene.radii, scene.mask) < block
+
+
 def waypoint(
     task: FabricTask,
     state: State,
@@ -98,13 +111,8 @@ def waypoint(
     obstacle, target the point beside the blocking obstacles (their centroid + (extent + margin) along the
     left normal of centroid -> goal, or the normal on the side of ``prefer`` (d,)); else target the goal.
     Planar tasks only."""
-    scene, ee = state.scene, task.end_effector(state.q)
-    seg = scene.goal - ee  # (B, 2)
-    length2 = (seg * seg).sum(-1, keepdim=True).clamp_min(1e-12)
-    t = (((scene.centers - ee[:, None]) * seg[:, None]).sum(-1) / length2).clamp(0, 1)  # (B, K)
-    closest = ee[:, None] + t[..., None] * seg[:, None]  # (B, K, 2)
-    gap = torch.linalg.vector_norm(closest - scene.centers, dim=-1) - scene.radii
-    weight = (scene.mask & (gap < block)).to(ee.dtype)  # (B, K): blocking obstacles
+    scene = state.scene
+    weight = blocking(task, state, block).to(scene.centers.dtype)  # (B, K)
     count = weight.sum(-1, keepdim=True)
     centroid = (weight[..., None] * scene.centers).sum(1) / count.clamp_min(1)  # (B, 2)
     extent = ((torch.linalg.vector_norm(scene.centers - centroid[:, None], dim=-1) + scene.radii) * weight).amax(-1)
@@ -114,3 +122,15 @@ def waypoint(
         normal = torch.where((normal * torch.as_tensor(prefer).to(normal)).sum(-1, keepdim=True) < 0, -normal, normal)
     aside = centroid + (extent[:, None] + margin) * normal
     return target_action(task, state, torch.where(count > 0, aside, scene.goal))
+
+
+def lift_detour(
+    task: FabricTask, state: State, gen: torch.Generator | None = None, block: float = 0.1, lift: float = 0.15
+) -> Tensor:
+    """A scripted detour over the obstacles (3-D tasks): while the segment from the end effector to the goal passes
+    within ``block`` (m) of an active sphere, target the point ``lift`` (m) above the highest blocking sphere's top,
+    horizontally at the goal; else the goal."""
+    scene, blocked = state.scene, blocking(task, state, block)  # (B, K)
+    top = torch.where(blocked, scene.centers[..., 2] + scene.radii, torch.full_like(scene.radii, -math.inf)).amax(-1)
+    over = torch.cat([scene.goal[:, :2], (top + lift)[:, None]], -1)  # (B, 3)
+    return target_action(task, state, torch.where(blocked.any(-1, keepdim=True), over, scene.goal))

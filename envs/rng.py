@@ -2,10 +2,14 @@
 
 The key of episode e of an env seeded s is ``episode_key(s, e)``, so a batch of resets is one tensor
 op, and sub-env i of a vector env seeded s replays exactly the episodes of a single env seeded s + i.
-The mixer is splitmix64 (Steele et al., 2014) in wrapping int64 arithmetic.
+The mixer is splitmix64 (Steele et al., 2014) in wrapping int64 arithmetic. A scene sampler names its draws
+with ``Draws``.
 """
 
 from __future__ import annotations
+
+import math
+from types import SimpleNamespace
 
 import torch
 from torch import Tensor
@@ -43,3 +47,29 @@ def to_unit(bits: Tensor, dtype: torch.dtype) -> Tensor:
     """53-bit integers (int64) -> [0, 1) in ``dtype`` (rounding to float32 must not reach 1)."""
     u = (bits.double() * 2.0**-53).to(dtype)
     return u.clamp_(max=1.0 - torch.finfo(dtype).eps / 2)
+
+
+class Draws:
+    """A scene sampler's uniform numbers per episode, allocated by name: each name takes the next columns of the
+    key's stream, in the order given, as a tensor (B, *shape). A draw keeps its numbers while the names before
+    it keep their shapes (append new names; ``spare`` columns keep later numbers when a draw is dropped).
+
+        DRAWS = Draws(trap=(), center=(2,), extra=(3, 5))
+        u = DRAWS.draw(keys, torch.float32)  # u.trap (B,), u.center (B, 2), u.extra (B, 3, 5): columns 0, 1-2, 3-17
+    """
+
+    def __init__(self, **shapes: tuple[int, ...]):
+        self.shapes = {name: tuple(shape) for name, shape in shapes.items()}
+        for name, shape in self.shapes.items():
+            if not all(isinstance(k, int) and not isinstance(k, bool) and k >= 1 for k in shape):
+                raise ValueError(f"draw {name!r} needs a shape of positive integers; got {shape!r}")
+        self.count = sum(math.prod(shape) for shape in self.shapes.values())
+
+    def draw(self, keys: Tensor, dtype: torch.dtype, device: torch.device | str | None = None) -> SimpleNamespace:
+        """The named draws of the episodes with ``keys`` (B,) int64 (``uniform(keys, self.count, ...)``, split)."""
+        u, start, named = uniform(keys, self.count, dtype, device), 0, {}
+        for name, shape in self.shapes.items():
+            size = math.prod(shape)
+            named[name] = u[:, start : start + size].reshape(u.shape[0], *shape)
+            start += size
+        return SimpleNamespace(**named)

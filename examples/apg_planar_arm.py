@@ -29,6 +29,7 @@ import torch
 from torch import Tensor, nn
 
 from torchfabrics.envs import PlanarArmTask
+from torchfabrics.envs.episodes import first_episodes
 from torchfabrics.envs.rng import episode_key
 
 EVAL_SEED = 2**40  # the training pipeline's evaluation seeds (torchfabrics.train.config.EVAL_SEED)
@@ -67,36 +68,19 @@ class Evaluation:
 def evaluate(task: PlanarArmTask, policy, episodes: int = 1000, seed: int = EVAL_SEED, batch: int = 500) -> Evaluation:
     """Deterministic first episodes of envs seeded ``seed + i`` (the same episodes as ``torchfabrics.train.evaluate``);
     ``policy(obs) -> action`` or None for the greedy policy."""
-    rows = []
-    for start in range(0, episodes, batch):
-        n = min(batch, episodes - start)
-        keys = episode_key(seed + start + torch.arange(n), torch.zeros(n, dtype=torch.int64))
-        state, obs = task.reset(keys)
-        active = torch.ones(n, dtype=torch.bool)
-        success, collision, violation = (torch.zeros(n, dtype=torch.bool) for _ in range(3))
-        steps, returns = torch.zeros(n), torch.zeros(n)
-        for t in range(task.config.max_episode_steps):
-            action = torch.zeros(n, task.action_dim) if policy is None else policy(obs)
-            state, obs, reward, terminated, info = task.step(state, action)
-            returns += torch.where(active, reward, 0.0)
-            reached = active & info["success"]
-            steps[reached] = t + 1
-            success |= reached
-            collision |= active & info["collision"]
-            violation |= active & info["joint_limit_violation"]
-            active &= ~terminated
-            if not bool(active.any()):
-                break
-        rows.append((success, collision, violation, steps, returns))
-    success, collision, violation, steps, returns = (torch.cat(x) for x in zip(*rows, strict=True))
+
+    def act(state, obs: Tensor) -> Tensor:
+        return torch.zeros(obs.shape[0], task.action_dim) if policy is None else policy(obs)
+
+    e = first_episodes(task, seed, episodes, act, batch)
     step_time = task.config.dt * task.config.substeps
     return Evaluation(
         episodes=episodes,
-        success=float(success.float().mean()),
-        collision=float(collision.float().mean()),
-        violation=float(violation.float().mean()),
-        time_to_goal=float((steps[success] * step_time).mean()) if bool(success.any()) else float("nan"),
-        ep_return=float(returns.mean()),
+        success=float(e.success.float().mean()),
+        collision=float(e.collision.float().mean()),
+        violation=float(e.violation.float().mean()),
+        time_to_goal=float((e.steps[e.success] * step_time).mean()) if bool(e.success.any()) else float("nan"),
+        ep_return=float(e.returns.mean()),
     )
 
 

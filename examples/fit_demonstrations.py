@@ -1,12 +1,12 @@
 """Learning fabric constants from demonstrations by backprop through rollouts (the differentiable fabric layer).
 
-A point-mass fabric (base inertia, limits, two circular obstacles, attractor, switched damping, speed control)
-with hidden constants (``HIDDEN``) demonstrates reaching a goal from 16 starts. A learner with the same structure
-but the default (paper) constants makes them learnable (``torchfabrics.parameters.make_learnable``: each in
-[v / 5, 5 v] around its start value, so no step of the optimizer can leave the theorems' conditions) and fits
-them by Adam on the mean squared position error of its rollouts from the demonstrations' start states. Reports
-every constant's relative error and the trajectory RMSE on the training and on 16 held-out demonstrations,
-before and after.
+The Sec. 10.3 point-mass fabric (``torchfabrics.presets.point_mass_fabric``: base inertia, limits, here two
+circular obstacles, attractor, switched damping, speed control) with hidden constants (``HIDDEN``) demonstrates
+reaching a goal from 16 starts. A learner with the same structure but the default (paper) constants makes them
+learnable (``torchfabrics.parameters.make_learnable``: each in [v / 5, 5 v] around its start value, so no step
+of the optimizer can leave the theorems' conditions) and fits them by Adam on the mean squared position error of
+its rollouts from the demonstrations' start states. Reports every constant's relative error and the trajectory
+RMSE on the training and on 16 held-out demonstrations, before and after.
 
     python examples/fit_demonstrations.py --out outputs/fit          # ~3-5 min on 2 cores
 
@@ -24,8 +24,9 @@ import torch
 from torch import Tensor
 
 import torchfabrics as tf
-from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, Spheres, attractor
+from torchfabrics.components import Spheres
 from torchfabrics.parameters import constants, learnable_constants, make_learnable
+from torchfabrics.presets import point_mass_fabric
 
 D = torch.float64
 GOAL = (-2.5, -2.0)  # m
@@ -39,18 +40,6 @@ HIDDEN = {  # the demonstrator's constants (the learner starts at the paper's: 5
     "speed.speed": 1.4,
 }
 FACTOR = 5.0  # learnable range [v / 5, 5 v] around the learner's start values
-
-
-def point_mass_fabric() -> tf.Fabric:
-    """The Sec. 10.3 point-mass fabric (base inertia, limits, obstacles, attractor, damping, speed), float64."""
-    goal_map = GoalOffset()
-    leaf, force = attractor(goal_map)
-    return tf.Fabric(
-        [BaseInertia(), JointLimits([-4, -4], [4, 4]), SphereObstacles(dim=2), leaf],
-        [force],
-        damping=tf.Damping(map=goal_map),
-        speed=tf.SpeedControl(speed=2.0),
-    ).double()
 
 
 def scene(count: int, seed: int) -> tuple[Tensor, Tensor, dict]:
@@ -82,7 +71,7 @@ class FitResult:
 
 def demonstrator() -> tf.Fabric:
     """The fabric with the hidden constants (fixed floats)."""
-    fabric = point_mass_fabric()
+    fabric = point_mass_fabric().double()
     for name, (module, attr) in learnable_constants(fabric).items():
         if name in HIDDEN:
             setattr(module, attr, HIDDEN[name])
@@ -98,7 +87,7 @@ def fit(
 ) -> FitResult:
     """Generate demonstrations, fit the learner, measure."""
     start_time = time.perf_counter()
-    teacher, learner = demonstrator(), point_mass_fabric()
+    teacher, learner = demonstrator(), point_mass_fabric().double()
     names = make_learnable(learner, factor=FACTOR, names=list(HIDDEN))
     rollout_of = lambda fabric: tf.FabricLayer(fabric, steps=steps, dt=dt, method="semi_implicit")  # noqa: E731
     train, held_out = scene(count, seed=0), scene(count, seed=1)

@@ -1,9 +1,10 @@
 """A Franka Panda fabric reaching a sequence of targets among sphere obstacles.
 
-The fabric: base inertia, the 14 joint-limit margins as one barrier group, redundancy resolution toward the
-ready configuration (eq. 161-163), an attractor on the TCP (eq. 123-125), the link spheres (they cover the real
-links) against K obstacle spheres as one barrier group, a self-collision barrier on the listed sphere pairs,
-damping switched by the goal distance and speed control. Each target starts from the previous target's final state.
+The fabric (``torchfabrics.presets.panda_fabric``, its default constants): base inertia, the 14 joint-limit margins
+as one barrier group, redundancy resolution toward the ready configuration (eq. 161-163), an attractor on the TCP
+(eq. 123-125), the link spheres (they cover the real links) against K obstacle spheres as one barrier group, a
+self-collision barrier on the listed sphere pairs, damping switched by the goal distance and speed control. Each
+target starts from the previous target's final state.
 
     python examples/panda_reach.py --out outputs/
 
@@ -21,46 +22,14 @@ import torch
 from torch import Tensor
 
 import torchfabrics as tf
-from torchfabrics.components import (
-    BaseInertia,
-    GoalOffset,
-    JointLimits,
-    RedundancyResolution,
-    SelfCollision,
-    SphereObstacles,
-    Spheres,
-    attractor,
-)
+from torchfabrics.components import Spheres
+from torchfabrics.envs.scene import sphere_gap, sphere_gaps
+from torchfabrics.presets import panda_fabric
 from torchfabrics.robots import Robot, load_panda
 
 TARGETS = ((0.45, 0.35, 0.35), (0.5, -0.35, 0.3), (0.35, -0.2, 0.75), (0.3, 0.45, 0.55), (0.55, 0.0, 0.45))  # m
 OBSTACLES = ((0.55, 0.0, 0.3, 0.08), (0.45, -0.05, 0.65, 0.07), (0.25, 0.35, 0.3, 0.07), (0.6, 0.3, 0.6, 0.06))
 DT, STEPS = 0.01, 600  # RK4 step (s) and steps per target (6 s: the barrier slows the last mm near an obstacle)
-
-
-def panda_fabric(robot: Robot, self_collision: bool = True, obstacles: bool = True) -> tf.Fabric:
-    """The reaching fabric; per-call inputs ``goal`` (B, 3) and ``obstacles`` (``Spheres``, centers (B, K, 3)).
-
-    ``obstacles=False`` leaves out the obstacle group (and the input), to show what it prevents.
-
-    Barrier metrics lam = 0.01 on the sphere distances: x is measured in units of the summed radii (~0.13 m),
-    so the paper's lam = 0.25 (obstacles of radius 1) would be ~1 / 0.13^2 = 60x heavier here in metres.
-    """
-    spheres = robot.collision_points()  # shared by the obstacle and self-collision groups (evaluated once)
-    goal_map = GoalOffset() @ robot.end_effector()
-    att_leaf, att_force = attractor(goal_map, k=5.0, a=10.0, m_hi=2.0, m_lo=0.3, a_m=0.75)
-    leaves = [
-        BaseInertia(scale=0.1),
-        JointLimits(robot.lower, robot.upper),
-        RedundancyResolution(robot.ready, lam=0.2),
-        att_leaf,
-    ]
-    if obstacles:
-        leaves.append(SphereObstacles(spheres, dim=3, radii=robot.sphere_radii, lam=0.01))
-    if self_collision:
-        leaves.append(SelfCollision(spheres, robot.sphere_radii, robot.self_collision_pairs, lam=0.01))
-    damping = tf.Damping(minimum=0.01, gain=6.5, map=goal_map, rate=5.0, radius=0.15)
-    return tf.Fabric(leaves, [att_force], damping, tf.SpeedControl(speed=1.5))
 
 
 @dataclass(frozen=True)
@@ -80,9 +49,11 @@ def clearances(robot: Robot, q: Tensor, obstacles: Tensor) -> tuple[Tensor, Tens
     """Surface clearances (T,) of the link spheres to the obstacles (K, 4) and of the self-collision pairs."""
     c = robot.collision_points()(q).view(q.shape[0], -1, 3)  # (T, S, 3)
     r = robot.sphere_radii.to(q)
-    gap = torch.cdist(c, obstacles[None, :, :3].expand(q.shape[0], -1, -1)) - r[:, None] - obstacles[:, 3]
+    spheres = obstacles[None].expand(q.shape[0], -1, -1)  # (T, K, 4)
+    everywhere = torch.ones(spheres.shape[:2], dtype=torch.bool)
+    gap = sphere_gaps(c, spheres[..., :3], spheres[..., 3], everywhere, r)  # (T, S, K)
     i, j = robot.self_collision_pairs.unbind(-1)
-    self_gap = (c[:, i] - c[:, j]).norm(dim=-1) - r[i] - r[j]
+    self_gap = sphere_gap(c[:, i], c[:, j], r[i]) - r[j]  # (T, C)
     return gap.flatten(1).min(-1).values, self_gap.min(-1).values
 
 

@@ -1,4 +1,5 @@
-"""Run every paper-figure example (and the Panda demo) in turn; each writes its PNG to ``--out``.
+"""Run every paper-figure example (and the Panda demo, the envs' trap figures) in turn; each writes its PNGs to
+``--out``.
 
     python examples/run_all.py --out outputs/            # all of them
     python examples/run_all.py --only fig3 fig6_7        # a subset, by name prefix
@@ -25,6 +26,7 @@ EXAMPLES = (
     "fig4_5_planar_reaching",
     "fig6_7_floor_shaping",
     "panda_reach",
+    "env_traps",
 )
 
 

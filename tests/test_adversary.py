@@ -9,7 +9,6 @@ import torch
 from torchfabrics.envs import PandaReachTask, PlanarArmTask, PointMassTask
 from torchfabrics.envs.adversary import hill_climb
 from torchfabrics.envs.policies import mixed
-from torchfabrics.envs.rng import uniform
 
 
 @pytest.mark.parametrize(
@@ -36,7 +35,7 @@ def test_the_same_search_finds_violations_without_the_fabric():
 def near_boundary_starts(task, keys: torch.Tensor, gen: torch.Generator) -> torch.Tensor:
     """Sampled starts with one coordinate moved to within 1e-4 .. 1e-2 of a limit (rows that then touch an
     obstacle keep their sampled start)."""
-    q, scene = task.sample(uniform(keys, task.draws, task.dtype, task.device))  # the scenes reset(keys) draws
+    q, scene = task.sample(task.draws.draw(keys, task.dtype, task.device))  # the scenes reset(keys) draws
     B, n = q.shape
     j = torch.randint(0, n, (B,), generator=gen)
     upper = torch.rand(B, generator=gen) < 0.5
@@ -90,7 +89,7 @@ def test_the_panda_with_euler_from_starts_at_its_elbow_limits_never_violates():
     0.05 rad (it ended at -24.5 rad) or 1e-3 rad from the elbow's limits, under greedy and mixed actions."""
     task = PandaReachTask(method="euler")
     keys = torch.arange(24)
-    q, scene = task.sample(uniform(keys, task.draws, task.dtype, task.device))
+    q, scene = task.sample(task.draws.draw(keys, task.dtype, task.device))
     margin = torch.tensor([0.05, 1e-3], dtype=q.dtype).repeat(12)
     q[:, 3] = torch.where(torch.arange(24) % 4 < 2, task.upper[3] - margin, task.lower[3] + margin)
     ok = task.clearance(q, scene) > 1e-3

@@ -16,11 +16,11 @@ IDS = sorted(tfe.ENVS)
 def test_non_finite_actions_raise_and_leave_the_state_untouched(env_id, bad):
     env = gym.make(env_id)
     env.reset(seed=0)
-    before = env.unwrapped._state.q.clone()
+    before = env.unwrapped.state.q.clone()
     A = env.action_space.shape[0]
     with pytest.raises(ValueError, match="finite"):
         env.step(np.r_[np.zeros(A - 1), bad])
-    assert torch.equal(env.unwrapped._state.q, before)
+    assert torch.equal(env.unwrapped.state.q, before)
     vec = gym.make_vec(env_id, num_envs=3)
     vec.reset(seed=0)
     actions = np.zeros((3, A))
@@ -86,6 +86,6 @@ def test_bad_reset_options_raise(env_id):
     with pytest.raises(ValueError, match=r"options\['radii'\] must be > 0"):
         env.reset(seed=0, options={"centers": np.resize([0.0, 1.0], (1, d)), "radii": [-0.2]})
     env.reset(seed=5)
-    ee = env.unwrapped.task.end_effector(env.unwrapped._state.q)[0]
+    ee = env.unwrapped.task.end_effector(env.unwrapped.state.q)[0]
     with pytest.raises(ValueError, match="start state outside the limits or inside an obstacle"):
         env.reset(seed=5, options={"centers": [ee.tolist()], "radii": [0.2]})

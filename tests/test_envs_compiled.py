@@ -31,8 +31,8 @@ def test_compiled_step_equals_eager_step(env_class):
         np.testing.assert_array_equal(term_c | trunc_c, term_e | trunc_e)
         np.testing.assert_array_equal(info_c["action_clipped"], info_e["action_clipped"])
     # a fast path whose acceptance test always fails: every step is recomputed eagerly and equals the eager step
-    fast = compiled._step._advance
-    compiled._step._advance = lambda *args: (*fast(*args)[:-1], torch.zeros(N, dtype=torch.bool))
+    fast = compiled._step._fast_step
+    compiled._step._fast_step = lambda *args: (*fast(*args)[:-1], torch.zeros(N, dtype=torch.bool))
     eager.reset(seed=4)
     compiled.reset(seed=4)
     for t in range(5):

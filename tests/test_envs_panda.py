@@ -9,17 +9,17 @@ import torch
 
 from torchfabrics.components import SelfCollisionDistance, SphereDistance, Spheres
 from torchfabrics.envs import PandaReachEnv, PandaReachTask, PandaReachVectorEnv
-from torchfabrics.envs.core import Scene, State, tree_take
 from torchfabrics.envs.harness import first_episode_success, stress
-from torchfabrics.envs.panda_reach import WALL, lift_detour
-from torchfabrics.envs.policies import greedy, mixed, target_action
-from torchfabrics.envs.rng import episode_key, uniform
+from torchfabrics.envs.panda_reach import WALL
+from torchfabrics.envs.policies import greedy, lift_detour, mixed, target_action
+from torchfabrics.envs.rng import episode_key
+from torchfabrics.envs.state import Scene, State, tree_take
 
 
 def scenes(task: PandaReachTask, count: int, seed: int = 0):
     """Start configurations and scenes of ``count`` episodes (the first episode of seeds seed..seed+count-1)."""
     keys = episode_key(torch.arange(seed, seed + count), torch.zeros(count, dtype=torch.int64))
-    return task.sample(uniform(keys, task.draws, task.dtype))
+    return task.sample(task.draws.draw(keys, task.dtype))
 
 
 def test_no_action_violates_in_potential_mode():
@@ -85,8 +85,8 @@ def test_the_env_measures_what_the_barriers_keep_positive():
     q, scene = scenes(task, 256)
     q = q + 0.4 * torch.randn(q.shape, generator=torch.Generator().manual_seed(0), dtype=q.dtype)  # not just starts
     radii, pairs = task.robot.sphere_radii, task.robot.self_collision_pairs
-    obstacles = SphereDistance(task.points_map, dim=3, radii=radii)
-    self_collision = SelfCollisionDistance(task.points_map, radii, pairs)
+    obstacles = SphereDistance(task.body.points_map, dim=3, radii=radii)
+    self_collision = SelfCollisionDistance(task.body.points_map, radii, pairs)
     spheres = Spheres(scene.centers, scene.radii, scene.mask)
     clearance = task.clearance(q, scene)
     inside = torch.nonzero(clearance > 0).flatten()
@@ -166,13 +166,13 @@ def test_self_collisions_are_measured_and_prevented():
     env.reset(seed=2)
     lower = sum(link in {f"panda_link{k}" for k in range(6)} for link in env.task.robot.spheres.links)
     which = torch.randint(0, lower, (256,), generator=torch.Generator().manual_seed(0))  # spheres on links 0-5
-    i, j = env.task.pairs.unbind(-1)
+    i, j = env.task.body.pairs.unbind(-1)
     r, closest = env.task.sphere_radii, float("inf")
     for _ in range(100):
-        target = env.task.body_points(env._state.q)[torch.arange(256), which]  # (256, 3)
-        _, _, _, _, info = env.step(target_action(env.task, env._state, target).numpy())
+        target = env.task.body_points(env.state.q)[torch.arange(256), which]  # (256, 3)
+        _, _, _, _, info = env.step(target_action(env.task, env.state, target).numpy())
         assert not info["collision"].any()
-        points = env.task.body_points(env._state.q)
+        points = env.task.body_points(env.state.q)
         closest = min(closest, float(((points[:, i] - points[:, j]).norm(dim=-1) - r[i] - r[j]).min()))
     assert 0.01 < closest < 0.05  # pressed against itself (measured 0.042 m: the rest barrier's clearance)
 
@@ -195,8 +195,8 @@ def test_float32_default_and_reset_options():
     options = {"q": start, "goal": [0.5, 0.2, 0.3], "centers": np.zeros((0, 3)), "radii": np.zeros(0)}
     obs, _ = env.reset(seed=0, options=options)
     assert obs.dtype == np.float32 and obs.shape == (63,) and env.task.dtype == torch.float32
-    np.testing.assert_allclose(env._state.q[0].numpy(), start, atol=2.5e-7)  # float32 rounding (half an ulp at 2.1)
-    np.testing.assert_allclose(env._state.scene.goal[0].numpy(), [0.5, 0.2, 0.3], atol=1e-7)
+    np.testing.assert_allclose(env.state.q[0].numpy(), start, atol=2.5e-7)  # float32 rounding (half an ulp at 2.1)
+    np.testing.assert_allclose(env.state.scene.goal[0].numpy(), [0.5, 0.2, 0.3], atol=1e-7)
 
 
 def test_render_draws_the_scene():

@@ -65,7 +65,7 @@ def test_seeding_reproduces_episodes_and_options_fix_the_scene(env_id):
     goal, radii = np.resize([0.5, 1.0], d), [0.3, 0.25]
     centers = np.stack([np.resize([-1.5, 2.0], d), np.resize([2.0, 2.0], d)])
     env.reset(seed=4, options={"goal": goal, "centers": centers, "radii": radii})
-    scene = env.unwrapped._state.scene
+    scene = env.unwrapped.state.scene
     np.testing.assert_allclose(scene.goal[0].numpy(), goal, atol=1e-6)
     assert scene.mask[0].tolist() == [True, True] + [False] * (task.num_obstacles - 2)
     np.testing.assert_allclose(scene.radii[0, :2].numpy(), radii, atol=1e-6)

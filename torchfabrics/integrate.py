@@ -33,6 +33,7 @@ from __future__ import annotations
 import dataclasses
 from collections.abc import Callable
 from dataclasses import dataclass
+from typing import NamedTuple
 
 import torch
 from torch import Tensor
@@ -66,6 +67,7 @@ def _rk4(accel: Accel, q: Tensor, qd: Tensor, dt, inputs: dict, qdd: Tensor) -> 
 
 # each takes the acceleration at (q, qd) (the step's first evaluation) and ``dt`` as a float or a (B, 1) tensor
 INTEGRATORS = {"euler": _euler, "semi_implicit": _semi_implicit, "rk4": _rk4}
+DEFAULT_METHOD = "rk4"  # of step, rollout and FabricLayer: 4 evaluations per step, the most accurate
 
 
 def _integrator(method: str):
@@ -123,6 +125,24 @@ class Evaluation:
         return tuple(getattr(self, f.name) for f in dataclasses.fields(self))
 
 
+class Proposal(NamedTuple):
+    """What ``propose`` returns."""
+
+    q: Tensor  # (B, n) the proposed state
+    qd: Tensor  # (B, n)
+    evaluation: Evaluation  # the fabric there
+    accepted: Tensor  # (B,) bool: it passes the safe step's tests
+
+
+class SafeStep(NamedTuple):
+    """What ``safe_step`` returns."""
+
+    q: Tensor  # (B, n) at t + dt
+    qd: Tensor  # (B, n)
+    evaluation: Evaluation  # the fabric there: the next step's first evaluation
+    report: StepReport
+
+
 def evaluate(fabric, q: Tensor, qd: Tensor, inputs: dict) -> Evaluation:
     """The ``Evaluation`` of ``fabric`` at (q, qd) (B, n) with per-call ``inputs``."""
     qdd, info = fabric(q, qd, return_info=True, **inputs)
@@ -142,14 +162,15 @@ def take_rows(value, index: Tensor, batch: int):
 
 def propose(
     fabric: Fabric, q: Tensor, qd: Tensor, h: Tensor, method: str, start: Evaluation, inputs: dict, safety: Safety
-) -> tuple[Tensor, Tensor, Evaluation, Tensor]:
-    """One integrator step of per-row size h (B,) from (q, qd) with its evaluation ``start``: the proposal (q', qd')
-    (B, n), the fabric's evaluation there and whether it passes the safe step's tests (B,) bool. Pure tensor
-    code without value checks (a proposal may lie outside: it is tested, not raised on), so it compiles."""
+) -> Proposal:
+    """One integrator step of per-row size h (B,) from (q, qd) with its evaluation ``start`` (the integrator's
+    first stage: no second evaluation at (q, qd)): the proposal, the fabric's evaluation there and whether it
+    passes the safe step's tests. Pure tensor code without value checks (a proposal may lie outside: it is
+    tested, not raised on), so it compiles."""
     with unchecked():
         q1, qd1 = _integrator(method)(fabric, q, qd, h[:, None], inputs, start.qdd)
         new = evaluate(fabric, q1, qd1, inputs)
-    return q1, qd1, new, _accept(start, new, q1, qd1, h, safety)
+    return Proposal(q1, qd1, new, _accept(start, new, q1, qd1, h, safety))
 
 
 def _accept(start: Evaluation, new: Evaluation, q: Tensor, qd: Tensor, h: Tensor, safety: Safety) -> Tensor:
@@ -175,14 +196,14 @@ def safe_step(
     q: Tensor,
     qd: Tensor,
     dt: float,
-    method: str = "rk4",
+    method: str = DEFAULT_METHOD,
     safety: Safety = Safety(),
     first: Evaluation | None = None,
     **inputs,
-) -> tuple[Tensor, Tensor, Evaluation, StepReport]:
+) -> SafeStep:
     """One safe step of ``fabric`` over ``dt`` (module docstring): (q, qd) at t + dt (B, n), the fabric's
-    ``Evaluation`` there and the per-row ``StepReport``. ``first``: the evaluation at (q, qd) if known (checked
-    otherwise: the start must be strictly inside every barrier)."""
+    ``Evaluation`` there and the per-row ``StepReport``. ``first``: the evaluation at (q, qd) if known, e.g. the
+    previous step's ``evaluation`` (checked otherwise: the start must be strictly inside every barrier)."""
     B = q.shape[0]
     start = evaluate(fabric, q, qd, inputs) if first is None else first
     left = torch.full((B,), float(dt), dtype=q.dtype, device=q.device)  # time still to integrate
@@ -223,7 +244,7 @@ def safe_step(
         idx = torch.nonzero(stalled).flatten()
         rest = evaluate(fabric, q[idx], qd[idx], {k: take_rows(v, idx, B) for k, v in inputs.items()})
         end = Evaluation(*(a.index_copy(0, idx, b) for a, b in zip(end.fields(), rest.fields(), strict=True)))
-    return q, qd, end, StepReport(substeps, rejected, stalled)
+    return SafeStep(q, qd, end, StepReport(substeps, rejected, stalled))
 
 
 def _plain_step(accel: Accel, q: Tensor, qd: Tensor, dt: float, method: str, inputs: dict) -> tuple[Tensor, Tensor]:
@@ -244,7 +265,7 @@ def step(
     q: Tensor,
     qd: Tensor,
     dt: float,
-    method: str = "rk4",
+    method: str = DEFAULT_METHOD,
     return_report: bool = False,
     safety: Safety = Safety(),
     **inputs,
@@ -271,7 +292,7 @@ def rollout(
     qd: Tensor,
     dt: float,
     steps: int,
-    method: str = "rk4",
+    method: str = DEFAULT_METHOD,
     checkpoint_every: int = 0,
     safety: Safety = Safety(),
     **inputs,

@@ -10,8 +10,8 @@ rollout out, with gradients w.r.t. the states, the inputs and the fabric's learn
 keeps the potential finite, Def. 4.3); the fabric's constants learn through ``torchfabrics.parameters``.
 Inputs are held fixed over a rollout; the layer keeps no state between calls.
 
-Cost of a rollout of T steps (measured in ``bench/bench_layer.py``): T fabric evaluations (4T with
-"rk4"), a backward pass of ~2-3x the forward, and stored activations that grow linearly with T.
+Cost of a rollout of T steps (measured in ``bench/bench_layer.py``): 4T fabric evaluations with "rk4" (the
+default), T with "semi_implicit" or "euler", a backward pass of ~2-3x the forward, and stored activations that grow linearly with T.
 ``checkpoint_every=k`` stores only every k-th state and recomputes each block in the backward pass
 (about one extra forward pass). ``truncate_every=k`` detaches the state every k steps (truncated
 backprop through time): gradients reach back at most k steps, which bounds their growth over long
@@ -34,7 +34,7 @@ from torch import Tensor, nn
 
 from .checks import check_positive, check_state
 from .fabric import Fabric
-from .integrate import INTEGRATORS, rollout
+from .integrate import DEFAULT_METHOD, INTEGRATORS, rollout
 
 
 def _count(value: object, name: str) -> int:
@@ -51,7 +51,7 @@ class FabricLayer(nn.Module):
         fabric: the ``Fabric`` (its constants may be learnable, ``torchfabrics.parameters``).
         steps: rollout length (0: return accelerations).
         dt: integrator step (s), needed when ``steps > 0``.
-        method: integrator ("euler", "semi_implicit", "rk4").
+        method: integrator ("euler", "semi_implicit", "rk4" (the default, as in step and rollout)).
         checkpoint_every: gradient checkpointing block length (0: off).
         truncate_every: truncated-backprop block length (0: off): the state is detached every k steps.
     """
@@ -61,7 +61,7 @@ class FabricLayer(nn.Module):
         fabric: Fabric,
         steps: int = 0,
         dt: float | None = None,
-        method: str = "semi_implicit",
+        method: str = DEFAULT_METHOD,
         checkpoint_every: int = 0,
         truncate_every: int = 0,
     ):
@@ -83,6 +83,7 @@ class FabricLayer(nn.Module):
         return self.fabric.inputs
 
     def forward(self, q: Tensor, qd: Tensor, **inputs: Tensor):
+        """qdd (B, n) if ``steps == 0``, else the rollout (positions, velocities), each (B, steps + 1, n)."""
         q, qd = check_state(q, qd)
         if self.steps == 0:
             return self.fabric(q, qd, **inputs)

@@ -1,0 +1,50 @@
+"""Scene geometry for the tasks and their samplers: sphere surface distances and fitting random circles.
+
+``sphere_gap`` is the one surface-distance formula of the envs (clearances, scene sampling, scripted policies,
+examples); ``sphere_gaps`` is its all-pairs layout.
+"""
+
+from __future__ import annotations
+
+import torch
+from torch import Tensor
+
+
+def span(u: Tensor, lo, hi) -> Tensor:
+    """Uniform numbers u in [0, 1) mapped to [lo, hi) (elementwise; lo and hi broadcast)."""
+    return lo + (hi - lo) * u
+
+
+def sphere_gap(points: Tensor, centers: Tensor, radii, mask: Tensor | None = None) -> Tensor:
+    """Surface distances |p - c| - r (...) of points (..., d) to spheres with centers (..., d) and radii (...), all
+    broadcast; +inf where ``mask`` (...) is False. Summed over d one coordinate at a time (a reduction over a last
+    dim of 2 or 3 is several times slower)."""
+    comp = [(points[..., i] - centers[..., i]) ** 2 for i in range(points.shape[-1])]
+    gap = torch.sqrt(sum(comp[1:], comp[0])) - radii
+    return gap if mask is None else torch.where(mask, gap, float("inf"))
+
+
+def sphere_gaps(points: Tensor, centers: Tensor, radii: Tensor, mask: Tensor, extra=None) -> Tensor:
+    """``sphere_gap`` of every point (B, P, d) to every sphere (B, K, d), radii (B, K): (B, P, K), +inf where
+    ``mask`` (B, K) is False; ``extra`` (P,): the points' own radii (spheres against spheres)."""
+    gap = sphere_gap(points[:, :, None], centers[:, None], radii[:, None], mask[:, None])
+    return gap if extra is None else gap - extra[:, None]
+
+
+def fit_circles(
+    centers: Tensor, radii: Tensor, mask: Tensor, first: int, free: Tensor, bound: Tensor, config
+) -> tuple[Tensor, Tensor]:
+    """Shrink circles ``first``.. K-1 in turn so each keeps ``config.free_margin`` to the ``free`` points
+    (B, F, d), ``config.gap`` to the active circles before it and stays within ``bound`` (B, K) (the room
+    walls or floor leave); drop those below ``config.extra_radius[0]``. Returns new radii (B, K), mask (B, K).
+    No narrow passages or sharp wedges between random circles (traps are the scenes' purpose, not dead ends)."""
+    radii, mask = radii.clone(), mask.clone()
+    for k in range(first, centers.shape[1]):
+        ck = centers[:, k : k + 1]  # (B, 1, d)
+        others = torch.linalg.vector_norm(centers[:, :k] - ck, dim=-1) - radii[:, :k] - config.gap  # (B, k)
+        others = torch.where(mask[:, :k], others, torch.full_like(others, float("inf"))).amin(-1)
+        clear = torch.linalg.vector_norm(free - ck, dim=-1).amin(-1) - config.free_margin  # (B,)
+        r = torch.minimum(torch.minimum(radii[:, k], bound[:, k]), torch.minimum(others, clear))
+        keep = mask[:, k] & (r >= config.extra_radius[0])
+        radii[:, k], mask[:, k] = torch.where(keep, r, radii[:, k]), keep
+    return radii, mask
