@@ -152,3 +152,23 @@ def test_batch_one_inputs_broadcast_to_the_batch():
         assert torch.equal(a, b)
     with pytest.raises(ValueError, match="goal must have shape"):
         fabric(q, qd, goal=inputs["goal"][:2], obstacles=inputs["obstacles"])
+
+
+def test_several_threads_on_a_small_batch_warn_once(monkeypatch):
+    """The thread trap: one warning per process naming the remedy; none with one thread (the tests' setting)."""
+    import warnings
+
+    import torchfabrics.fabric as fabric_module
+
+    fabric = point_mass_fabric()
+    q, qd, inputs = scene(4)
+    monkeypatch.setitem(fabric_module._THREADS, "check", True)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always")
+        fabric(q, qd, **inputs)  # one thread: nothing to say
+        monkeypatch.setitem(fabric_module._THREADS, "check", True)
+        monkeypatch.setattr(torch, "get_num_threads", lambda: 2)
+        fabric(q, qd, **inputs)
+        fabric(q, qd, **inputs)
+    messages = [str(w.message) for w in caught]
+    assert len(messages) == 1 and "torch.set_num_threads(1)" in messages[0]

@@ -1,12 +1,14 @@
 """torchfabrics: batched, differentiable geometric fabrics (Ratliff, Van Wyk et al., 2020) in PyTorch.
 
 The top level holds what a fabric is built and run with; the rest lives in its module: ``torchfabrics.maps``
-(``Compose``, ``Context``, ``autograd_jacobians``), ``energy`` (``Finsler``, ``DiagonalRiemannian``, ``Isotropic``),
-``geometry`` (``Flat``, ``Generator``, ``LagrangianGeometry``), ``spec`` (``Spec``, ``energy_alpha``), ``fabric``
-(``FabricInfo``), ``integrate`` (``INTEGRATORS``, ``Safety``, ``StepReport``), ``jacobian``, ``checks``,
-``parameters``, ``components``, ``robots`` and ``presets``.
+(``Compose``, ``Context``, ``autograd_jacobians``), ``energy`` (``Finsler``, ``DiagonalRiemannian``,
+``Isotropic``), ``geometry`` (``Flat``, ``Generator``, ``LagrangianGeometry``), ``spec`` (``Spec``,
+``energy_alpha``), ``fabric`` (``FabricInfo``), ``compiled`` (``export``, ``load_exported``), ``integrate``
+(``INTEGRATORS``, ``Safety``, ``StepReport``), ``jacobian``, ``checks``, ``parameters``, ``components``, ``robots``
+and ``presets``.
 """
 
+from .compiled import compile
 from .energy import Energy, Euclidean, Lagrangian, Riemannian
 from .fabric import Damping, Fabric, Forcing, Leaf, SpeedControl
 from .geometry import Geometry, PotentialGeometry
@@ -36,6 +38,7 @@ __all__ = [
     "SpeedControl",
     "TaskMap",
     "check_map",
+    "compile",
     "linearize",
     "rollout",
     "step",

@@ -19,6 +19,7 @@ rate -(beta - alpha_ex + alpha_Le) qd^T M qd, so the forced system comes to rest
 from __future__ import annotations
 
 import dataclasses
+import warnings
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -243,6 +244,8 @@ class Fabric(nn.Module):
         """
         q, qd = check_state(q, qd)
         check_inputs(inputs, self._input_set, "Fabric")
+        if _THREADS["check"]:
+            _warn_threads(q.shape[0])
         ctx = Context(q, qd, broadcast_inputs(inputs, q.shape[0]))
         # (B, n, n), (B, n, 3) = [f_h, f_e, d_q psi]; with return_info He, psi (B,) and the barrier terms (B, m)
         M, F, He, psi, barriers = self._pull(ctx, return_info)
@@ -324,6 +327,26 @@ def _times(Me: Tensor, v: Tensor) -> Tensor:
 
 def _add(a: Tensor | None, b: Tensor) -> Tensor:
     return b if a is None else a + b
+
+
+_THREADS = {"check": True}  # until the thread warning is given (once per process) or found unneeded
+SMALL_BATCH = 16384  # below it, more than one torch thread slows a fabric call down (bench/bench_threads.py)
+
+
+def _warn_threads(batch: int) -> None:
+    """Warn once when torch runs several intra-op threads and the batch is small: a fabric's batched small-matrix
+    products and factorizations (MKL bmm, LU) then spend their time synchronizing threads, 5-20x slower."""
+    if torch.compiler.is_compiling() or batch >= SMALL_BATCH:
+        return
+    _THREADS["check"] = False
+    threads = torch.get_num_threads()
+    if threads > 1:
+        warnings.warn(
+            f"torch uses {threads} threads: a fabric call on a batch of {batch} runs several times faster with "
+            "torch.set_num_threads(1) (5-20x measured on small batches; bench/bench_threads.py). torchfabrics "
+            "never changes torch's settings itself; its CLIs, examples and benchmarks set one thread.",
+            stacklevel=3,
+        )
 
 
 def broadcast_inputs(inputs: dict, batch: int) -> dict:

@@ -24,7 +24,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
-from .spec import mv
+from .spec import bmm, mv
 
 
 class Linearization(NamedTuple):
@@ -257,7 +257,7 @@ def assemble(specs: list[tuple[Jacobian, Tensor | None, Tensor]], n: int) -> tup
         elif metric is not None:
             full = metric if full is None else full + metric
     if L:
-        stacked = (torch.cat(L, 1) if len(L) > 1 else L[0]).mT @ (torch.cat(R, 1) if len(R) > 1 else R[0])
+        stacked = bmm((torch.cat(L, 1) if len(L) > 1 else L[0]).mT, torch.cat(R, 1) if len(R) > 1 else R[0])
         full = stacked[..., :n] if full is None else full + stacked[..., :n]
         forces = stacked[..., n:] if forces is None else forces + stacked[..., n:]
     if diagonal is not None:

@@ -20,6 +20,14 @@ def mv(M: Tensor, v: Tensor) -> Tensor:
     return (M @ v.unsqueeze(-1)).squeeze(-1)
 
 
+def bmm(a: Tensor, b: Tensor) -> Tensor:
+    """a @ b for batches of small matrices, (B, m, k) @ (B, k, n) -> (B, m, n). Inside ``torch.compile`` a broadcast
+    product and sum, which inductor fuses into one loop: its extern bmm calls BLAS once per matrix at these sizes."""
+    if torch.compiler.is_compiling():
+        return (a.unsqueeze(-1) * b.unsqueeze(-3)).sum(-2)
+    return a @ b
+
+
 def dot(a: Tensor, b: Tensor) -> Tensor:
     """Batched inner product over the last dim: (B, m), (B, m) -> (B,)."""
     return (a * b).sum(-1)

@@ -25,6 +25,7 @@ from torch import Tensor
 from ..checks import check_tensor
 from ..jacobian import DenseJacobian, Linearization
 from ..maps import Context, TaskMap
+from ..spec import bmm
 
 
 class _Constants:
@@ -44,8 +45,8 @@ class _Constants:
 def _cross(u: Tensor, v: Tensor, dim: int = 1) -> Tensor:
     """u x v over ``dim`` (default: dim 1 of batch-last (..., 3, B) tensors). ``torch.linalg.cross`` is one op
     (cheapest for small tensors) but ~4x slower than the component formula for large ones (measured: 1.6 vs
-    0.4 ms at (17, 3, 4096))."""
-    if max(u.numel(), v.numel()) < 6144:
+    0.4 ms at (17, 3, 4096)); compiled, the component formula fuses (and no branch depends on the batch size)."""
+    if not torch.compiler.is_compiling() and max(u.numel(), v.numel()) < 6144:
         return torch.linalg.cross(u, v, dim=dim)
     u1, u2, u3 = u.unbind(dim)
     v1, v2, v3 = v.unbind(dim)
@@ -216,13 +217,13 @@ class LinkPoints(TaskMap):
         """
         k, twists = self._k.like(ctx.q), self._motion(ctx).twists  # (B, 6, n)
         mask = k.joint_mask[index] if minus is None else k.joint_mask[index] - k.joint_mask[minus]  # (R, n)
-        return (torch.cat([_cross(y, u, 0), u]).permute(1, 2, 0) @ twists) * mask  # (B, R, 6) @ (B, 6, n)
+        return bmm(torch.cat([_cross(y, u, 0), u]).permute(1, 2, 0), twists) * mask  # (B, R, 6) @ (B, 6, n)
 
     def _linearization(self, m: Motion, q: Tensor) -> Linearization:
         k, B, P, n = self._k.like(q), q.shape[0], len(self.links), self.chain.n
         y = self._positions(m.frames, k)  # (P, 3, B)
         yh = torch.cat([y, torch.ones_like(y[:, :1])], 1).permute(2, 0, 1).contiguous()  # (B, P, 4), for bmm
-        J = (yh @ m.rows.mT).mul_(k.mask)  # (B, P, 3n): a_j x y + b_j for the joints that move the point
+        J = bmm(yh, m.rows.mT).mul_(k.mask)  # (B, P, 3n): a_j x y + b_j for the joints that move the point
         om, nu, omd, nud = m.state.index_select(0, k.frames).unbind(1)  # (P, 3, B) each
         yd = _cross(om, y) + nu
         Jdqd = _cross(omd, y) + _cross(om, yd) + nud  # (P, 3, B)

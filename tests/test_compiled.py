@@ -1,0 +1,134 @@
+"""``torchfabrics.compile`` and ``export``: the eager fabric's results (float32 and float64, batch 1 and a dynamic
+batch, with info), the eager errors when an edge check fails, and an exported package loaded in a fresh process."""
+
+import subprocess
+import sys
+
+import pytest
+import torch
+
+import torchfabrics as tf
+from torchfabrics.compiled import export
+from torchfabrics.components import Spheres
+from torchfabrics.presets import PandaFabric, panda_fabric, planar_arm_fabric, point_mass_fabric
+from torchfabrics.robots import PlanarArm, load_panda
+
+pytestmark = pytest.mark.slow  # each graph compiles in 5-60 s
+
+
+def point_mass_case(B: int, dtype):
+    g = torch.Generator().manual_seed(B)
+    q = (torch.rand(B, 2, generator=g, dtype=torch.float64) * 2 + 1).to(dtype)
+    qd = torch.randn(B, 2, generator=g, dtype=torch.float64).to(dtype)
+    centers = torch.tensor([[[-1.0, 0.0], [0.0, -1.5]]], dtype=dtype).expand(B, 2, 2)
+    return (
+        q,
+        qd,
+        {
+            "goal": torch.full((B, 2), -2.5, dtype=dtype),
+            "obstacles": Spheres(centers, 0.3 * torch.ones(B, 2, dtype=dtype)),
+        },
+    )
+
+
+def planar_case(B: int, dtype):
+    g = torch.Generator().manual_seed(B)
+    q = (torch.tensor([0.9, -0.6, 0.5]) + 0.2 * torch.randn(B, 3, generator=g)).to(dtype)
+    qd = (0.5 * torch.randn(B, 3, generator=g)).to(dtype)
+    centers = torch.tensor([[[3.5, 2.5], [-2.5, 2.5]]], dtype=dtype).expand(B, 2, 2)
+    return (
+        q,
+        qd,
+        {
+            "goal": torch.tensor([[1.0, 1.8]], dtype=dtype),
+            "obstacles": Spheres(centers, 0.2 * torch.ones(B, 2, dtype=dtype)),
+        },
+    )
+
+
+def close(a, b, dtype):
+    tol = 1e-4 if dtype == torch.float32 else 1e-10
+    assert float((a - b).abs().max()) <= tol * (1 + float(b.abs().max()))
+
+
+@pytest.mark.parametrize("dtype", [torch.float32, torch.float64])
+def test_compiled_point_mass_equals_eager_at_every_batch_size_with_two_graphs(dtype):
+    fabric = point_mass_fabric().to(dtype)
+    compiled = tf.compile(fabric)
+    for B in (1, 1, 5, 64, 7, 1):
+        q, qd, inputs = point_mass_case(B, dtype)
+        close(compiled(q, qd, **inputs), fabric(q, qd, **inputs), dtype)
+    assert compiled.compiles == 2  # batch 1 and one dynamic graph for every B >= 2
+
+
+def test_compiled_planar_arm_returns_the_eager_info():
+    fabric = planar_arm_fabric(PlanarArm(lengths=(1.0, 1.0, 0.8), lower=[-2.8] * 3, upper=[2.8] * 3)).double()
+    compiled = tf.compile(fabric)
+    for B in (4, 9):
+        q, qd, inputs = planar_case(B, torch.float64)
+        qdd, info = compiled(q, qd, return_info=True, **inputs)
+        want, want_info = fabric(q, qd, return_info=True, **inputs)
+        close(qdd, want, torch.float64)
+        for name in ("M", "h", "energy", "potential", "alpha_ex", "beta", "barriers"):
+            close(getattr(info, name), getattr(want_info, name), torch.float64)
+
+
+def test_a_failed_edge_check_raises_the_eager_error():
+    fabric = point_mass_fabric(gain_input="gain").double()
+    compiled = tf.compile(fabric)
+    q, qd, inputs = point_mass_case(3, torch.float64)
+    gain = torch.ones(3, dtype=torch.float64)
+    compiled(q, qd, gain=gain, **inputs)
+    close(compiled(q, qd, gain=gain, **inputs), fabric(q, qd, gain=gain, **inputs), torch.float64)
+    outside = q.clone()
+    outside[1, 0] = 4.5  # beyond the limit 4
+    with pytest.raises(ValueError, match="outside the limits"):
+        compiled(outside, qd, gain=gain, **inputs)
+    inside = q.clone()
+    inside[2] = torch.tensor([-1.0, 0.1])  # in the first circle
+    with pytest.raises(ValueError, match="inside an obstacle"):
+        compiled(inside, qd, gain=gain, **inputs)
+    with pytest.raises(ValueError, match="gain"):
+        compiled(q, qd, gain=-gain, **inputs)
+    with pytest.raises(ValueError, match="qd must be finite"):
+        compiled(q, qd * float("nan"), gain=gain, **inputs)
+    with pytest.raises(ValueError, match="missing input"):
+        compiled(q, qd, **inputs)
+
+
+def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path):
+    robot = load_panda()
+    fabric = panda_fabric(robot, PandaFabric()).float()
+    g = torch.Generator().manual_seed(0)
+    q = (robot.ready + 0.2 * (2 * torch.rand(3, 7, generator=g, dtype=torch.float64) - 1)).float()
+    qd = (0.4 * torch.randn(3, 7, generator=g, dtype=torch.float64)).float()
+    centers = torch.tensor([[[0.6, 0.35, 0.3], [0.1, -0.5, 0.6]]]).expand(3, 2, 3)
+    inputs = {
+        "goal": torch.tensor([[0.45, 0.2, 0.4]]).expand(3, 3),
+        "obstacles": Spheres(centers, torch.full((3, 2), 0.08)),
+    }
+    path = export(fabric, tmp_path / "panda.pt2", q, qd, **inputs)
+    data = tmp_path / "data.pt"
+    torch.save({"q": q, "qd": qd, "centers": centers.contiguous(), "goal": inputs["goal"].contiguous()}, data)
+    script = (
+        "import torch, sys\n"
+        "run = torch._inductor.aoti_load_package(sys.argv[1]); d = torch.load(sys.argv[2])\n"
+        "B = 5; q = torch.cat([d['q'], d['q'][:2]]); qd = torch.cat([d['qd'], d['qd'][:2]])\n"
+        "c = torch.cat([d['centers'], d['centers'][:2]]); goal = torch.cat([d['goal'], d['goal'][:2]])\n"
+        "qdd, ok = run(q, qd, goal, c, torch.full((B, 2), 0.08), torch.ones(B, 2, dtype=torch.bool))\n"
+        "torch.save({'qdd': qdd, 'ok': ok}, sys.argv[3])\n"
+    )
+    out = tmp_path / "out.pt"
+    done = subprocess.run(
+        [sys.executable, "-c", script, str(path), str(data), str(out)], capture_output=True, text=True
+    )
+    assert done.returncode == 0, done.stderr[-2000:]
+    got = torch.load(out)
+    assert bool(got["ok"].all())
+    want = fabric(
+        torch.cat([q, q[:2]]),
+        torch.cat([qd, qd[:2]]),
+        goal=inputs["goal"][:1],
+        obstacles=Spheres(centers[:1], torch.full((1, 2), 0.08)),
+    )
+    close(got["qdd"], want, torch.float32)

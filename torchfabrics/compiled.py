@@ -1,0 +1,166 @@
+"""Compiled and exported fabrics: the eager fabric's results, with its value checks moved to the edges.
+
+``torchfabrics.compile(fabric)`` is a callable with the fabric's signature, ``(q, qd, return_info=False, **inputs)``.
+The compiled region is the whole fabric call without its value checks (each would break the graph); instead it
+returns one flag, ``ok``: qdd finite, every barrier distance > 0 (inside the limits, outside obstacles and
+self-collision), every gain input >= 0 and the root metric well conditioned. Where ``ok`` holds, that *is* the eager
+result (up to rounding); where it fails, the call runs eagerly, which raises the eager error (or, for a state that
+is merely unusual, returns the eager result). Shapes, dtypes and input names are checked before, as eagerly.
+
+Graphs: one for batch 1 (torch specialises sizes 0 and 1) and one with a dynamic batch for every B >= 2, per dtype
+and device; ``compiled.compiles`` counts them. Inductor's caches (on by default, in the system temp folder) make a
+second process compile faster.
+
+``export(fabric, path, example)`` writes an AOTInductor package (``.pt2``) that a control loop loads with
+``load_exported(path)`` (or ``torch._inductor.aoti_load_package``) and calls without Python fabric code or
+recompiling: ``(q, qd, *inputs) -> (qdd, ok)``, the inputs flattened in ``fabric.inputs`` order (a ``Spheres``
+as centers, radii, mask).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import types
+from pathlib import Path
+
+import torch
+from torch import Tensor, nn
+
+from .checks import check_inputs, check_state, unchecked
+from .fabric import Fabric, FabricInfo, broadcast_inputs
+from .spec import NEAR_SINGULAR, condition_estimate
+
+__all__ = ["CompiledFabric", "compile", "export", "load_exported"]
+
+
+def _flatten(fabric: Fabric, inputs: dict) -> list[Tensor]:
+    """The inputs as a flat list of tensors, in ``fabric.inputs`` order (a dataclass field by field; a missing mask
+    as all True)."""
+    flat = []
+    for name in fabric.inputs:
+        value = inputs[name]
+        if isinstance(value, Tensor):
+            flat.append(value)
+            continue
+        for field in dataclasses.fields(value):
+            part = getattr(value, field.name)
+            if part is None and field.name == "mask":
+                part = torch.ones(value.radii.shape, dtype=torch.bool, device=value.radii.device)
+            flat.append(part)
+    return flat
+
+
+class _Flat(nn.Module):
+    """``fabric`` on flat tensors (call it inside ``unchecked()``): (q, qd, *flat inputs) -> (qdd, ok (B,) bool and,
+    with ``info``, the ``FabricInfo`` fields). ``ok``: the state and inputs finite, qdd finite, every barrier > 0,
+    every gain >= 0 and the root metric well conditioned (the eager value checks, as one flag per row)."""
+
+    def __init__(self, fabric: Fabric, like: dict, info: bool):
+        super().__init__()
+        self.fabric, self.info = fabric, info
+        self.layout = [
+            (k, type(v), None if isinstance(v, Tensor) else [f.name for f in dataclasses.fields(v)])
+            for k, v in ((k, like[k]) for k in fabric.inputs)
+        ]
+        self.gains = [t.gain_input for t in fabric.forcing if t.gain_input is not None]
+
+    def forward(self, q: Tensor, qd: Tensor, *flat: Tensor):
+        inputs, i = {}, 0
+        for name, kind, fields in self.layout:
+            if fields is None:
+                inputs[name], i = flat[i], i + 1
+            else:
+                inputs[name], i = kind(**dict(zip(fields, flat[i : i + len(fields)], strict=True))), i + len(fields)
+        qdd, info = self.fabric(q, qd, return_info=True, **inputs)
+        limit = NEAR_SINGULAR / torch.finfo(q.dtype).eps
+        ok = torch.isfinite(torch.cat([q, qd, qdd], -1)).all(-1) & (info.barriers > 0).all(-1)
+        ok = ok & (condition_estimate(info.M) <= limit)
+        for t in flat:
+            if t.is_floating_point():
+                ok = ok & torch.isfinite(t).reshape(t.shape[0], -1).all(-1)
+        for name in self.gains:
+            ok = ok & (inputs[name] >= 0)
+        if not self.info:
+            return qdd, ok
+        return qdd, ok, *(getattr(info, f.name) for f in dataclasses.fields(info))
+
+
+def _run(flat: _Flat, *args: Tensor):
+    return flat(*args)
+
+
+class CompiledFabric:
+    """``fabric`` compiled: call it as the fabric (see the module docstring)."""
+
+    def __init__(self, fabric: Fabric, **options):
+        if not isinstance(fabric, Fabric):
+            raise TypeError(f"fabric must be a torchfabrics.Fabric; got {type(fabric).__name__}")
+        # inductor's C++ wrapper: about 130 us less per call than its Python one (bench/bench_compile.py)
+        self.fabric = fabric
+        self.options = {"fullgraph": True, **options, "options": {"cpp_wrapper": True, **options.get("options", {})}}
+        self._graphs: dict = {}  # (return_info, dtype, device, batch 1?) -> (flat module, compiled function)
+        self._names = frozenset(fabric.inputs)
+        self.compiles = 0
+
+    def __call__(self, q: Tensor, qd: Tensor, return_info: bool = False, **inputs):
+        """qdd (B, n) (and a ``FabricInfo`` with ``return_info``), as ``fabric(q, qd, **inputs)``."""
+        key = (
+            bool(return_info),
+            getattr(q, "dtype", None),
+            getattr(q, "device", None),
+            getattr(q, "shape", (0,))[0] == 1,
+        )
+        graph = self._graphs.get(key)
+        if graph is None:  # the first call of a kind runs eagerly (all checks; it fills lazy caches), then compiles
+            result = self.fabric(q, qd, return_info=return_info, **inputs)
+            # a copy of _run's code object per graph: torch.compile caches per code object, so graphs of other
+            # fabrics never share (and fill) one cache
+            run = types.FunctionType(_run.__code__.replace(), _run.__globals__, _run.__name__)
+            self._graphs[key] = (
+                _Flat(self.fabric, broadcast_inputs(inputs, q.shape[0]), bool(return_info)),
+                torch.compile(run, **self.options),
+            )
+            self.compiles += 1
+            return result
+        with unchecked():  # shapes, dtypes and names here; the values in the graph's ok flag
+            q, qd = check_state(q, qd)
+            check_inputs(inputs, self._names, "CompiledFabric")
+            args = (q, qd, *_flatten(self.fabric, broadcast_inputs(inputs, q.shape[0])))
+            if q.shape[0] > 1:
+                for t in args:
+                    torch._dynamo.mark_dynamic(t, 0)
+            out = graph[1](graph[0], *args)
+        if not bool(out[1].all()):  # an edge check failed: the eager call raises (or returns) what eager does
+            return self.fabric(q, qd, return_info=return_info, **inputs)
+        if not return_info:
+            return out[0]
+        return out[0], FabricInfo(*out[2:])
+
+
+def compile(fabric: Fabric, **options) -> CompiledFabric:  # noqa: A001  (torchfabrics.compile, as torch.compile)
+    """``fabric`` as a ``CompiledFabric``; ``options`` go to ``torch.compile`` (e.g. ``mode="max-autotune"``)."""
+    return CompiledFabric(fabric, **options)
+
+
+def export(fabric: Fabric, path, q: Tensor, qd: Tensor, dynamic_batch: bool = True, **inputs) -> Path:
+    """Write ``fabric`` as an AOTInductor package at ``path`` (``.pt2``) for states like q, qd (B, n) and the inputs
+    (their shapes beyond the batch are fixed; ``dynamic_batch``: any B >= 2, else exactly this B). Returns the path."""
+    q, qd = check_state(q, qd)
+    check_inputs(inputs, set(fabric.inputs), "export")
+    inputs = broadcast_inputs(inputs, q.shape[0])
+    fabric(q, qd, **inputs)  # checks the example and fills the lazy caches
+    flat = _flatten(fabric, inputs)
+    args = (q, qd, *flat)
+    shapes = None
+    if dynamic_batch:
+        batch = torch.export.Dim("batch", min=2)
+        shapes = ({0: batch}, {0: batch}, tuple({0: batch} for _ in flat))  # q, qd and the *flat varargs
+    with torch.no_grad(), unchecked():
+        program = torch.export.export(_Flat(fabric, inputs, False), args, dynamic_shapes=shapes, strict=True)
+        out = torch._inductor.aoti_compile_and_package(program, package_path=str(path))
+    return Path(out)
+
+
+def load_exported(path):
+    """The callable of an ``export``ed package: ``(q, qd, *flat inputs) -> (qdd, ok)``."""
+    return torch._inductor.aoti_load_package(str(path))
