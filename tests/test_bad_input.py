@@ -9,25 +9,14 @@ import torchfabrics as tf
 from torchfabrics.components import (
     BaseInertia,
     CircleBarrier,
-    GoalOffset,
     JointLimits,
     Polar,
     RepulsionGeometry,
-    SphereObstacles,
     Spheres,
-    attractor,
 )
+from torchfabrics.presets import point_mass_fabric
 
-
-def fabric() -> tf.Fabric:
-    goal_map = GoalOffset()
-    leaf, force = attractor(goal_map)
-    return tf.Fabric(
-        [BaseInertia(), JointLimits([-4, -4], [4, 4]), SphereObstacles(dim=2), leaf],
-        [force],
-        tf.Damping(map=goal_map),
-        tf.SpeedControl(),
-    )
+fabric = point_mass_fabric  # the Sec. 10.3 point-mass fabric (torchfabrics.presets)
 
 
 def good(B: int = 3):

@@ -7,23 +7,12 @@ import torch
 from random_fabrics import D, SineMap, SineMetric, jacobians, potential_geometry, quadratic_generator
 
 import torchfabrics as tf
-from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, Spheres, attractor
+from torchfabrics.components import Spheres
 from torchfabrics.jacobian import assemble
 from torchfabrics.maps import Context
+from torchfabrics.presets import point_mass_fabric
 
 TIGHT = 1e-12  # float64, same formulas evaluated on different batch layouts
-
-
-def point_mass_fabric() -> tf.Fabric:
-    """The Sec. 10.3 point-mass fabric: base inertia, limits, obstacles, attractor, switched damping, speed."""
-    goal_map = GoalOffset()
-    leaf, force = attractor(goal_map)
-    return tf.Fabric(
-        [BaseInertia(), JointLimits([-4, -4], [4, 4]), SphereObstacles(dim=2), leaf],
-        [force],
-        damping=tf.Damping(map=goal_map),
-        speed=tf.SpeedControl(speed=2.0),
-    )
 
 
 def scene(B: int, seed: int = 0):

@@ -12,6 +12,7 @@ import torch
 from random_fabrics import D, SineMap, SineMetric, jacobians
 
 import torchfabrics as tf
+from torchfabrics import presets
 from torchfabrics.components import (
     GoalOffset,
     LimitMargins,
@@ -181,12 +182,8 @@ def star_root(fabric: tf.Fabric, q, qd, inputs):
 
 
 def point_mass_fabric():
-    goal = GoalOffset()
-    leaf, force = tf.components.attractor(goal)
-    limits = tf.components.JointLimits([-4, -4], [4, 4])
-    obstacles = tf.components.SphereObstacles(dim=2)
-    rest = [tf.Forcing(b.map, tf.components.BarrierPotential(a2=0.0)) for b in (limits, obstacles)]
-    return tf.Fabric([tf.components.BaseInertia(), limits, obstacles, leaf], [force, *rest], tf.Damping(map=goal))
+    """The preset with rest barriers on limits and obstacles and no speed control."""
+    return presets.point_mass_fabric(presets.PointMassFabric(rest_barrier=0.4, speed=None))
 
 
 def test_point_mass_fabric_tree_equals_star():
@@ -209,10 +206,8 @@ def test_point_mass_fabric_tree_equals_star():
 def test_panda_fabric_tree_equals_star():
     """The full Panda reaching fabric (limits, posture, TCP attractor, sphere obstacles with a masked slot,
     self-collision) and a random Riemannian leaf on a composed map."""
-    from examples.panda_reach import panda_fabric
-
     robot, q, qd, spheres = panda_case()
-    fabric = panda_fabric(robot)
+    fabric = presets.panda_fabric(robot)
     g = torch.Generator().manual_seed(6)
     extra = tf.Leaf(SineMap(3, 4, g) @ robot.end_effector(), SineMetric(4, g))
     fabric = tf.Fabric([*fabric.leaves, extra], list(fabric.forcing), fabric.damping, fabric.speed)

@@ -9,7 +9,8 @@ from random_fabrics import D, load_example
 from torch.func import functional_call, grad, jacrev
 
 import torchfabrics as tf
-from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, Spheres, attractor
+from torchfabrics import presets
+from torchfabrics.components import BaseInertia, GoalOffset, Spheres, attractor
 from torchfabrics.parameters import make_learnable
 from torchfabrics.robots import load_panda
 
@@ -22,14 +23,7 @@ ATOL, RTOL = 1e-7, 1e-6
 def point_mass_fabric() -> tf.Fabric:
     """Base inertia, 2n limit barriers, sphere barriers (velocity-switched metrics, eq. 135), an attractor with a
     per-call ``gain`` input, switched damping and speed control; every constant learnable."""
-    goal_map = GoalOffset()
-    leaf, force = attractor(goal_map)
-    fabric = tf.Fabric(
-        [BaseInertia(), JointLimits([-4, -4], [4, 4]), SphereObstacles(dim=2), leaf],
-        [tf.Forcing(force.map, force.potential, gain_input="gain")],
-        damping=tf.Damping(map=goal_map),
-        speed=tf.SpeedControl(speed=2.0),
-    )
+    fabric = presets.point_mass_fabric(gain_input="gain")
     make_learnable(fabric)
     return fabric.double()
 
@@ -123,7 +117,7 @@ def test_panda_gradients_match_central_differences():
     ~h^2 |L'''| / |L'| ~ 1e-10, round-off ~1e-16 |L| / (h |L'|) ~ 1e-10; 1e-6 leaves room for stiff barriers)."""
     panda_reach = load_example("panda_reach")
     robot = load_panda()
-    fabric = panda_reach.panda_fabric(robot).double()
+    fabric = presets.panda_fabric(robot).double()
     make_learnable(fabric)
     obstacles = torch.tensor(panda_reach.OBSTACLES, dtype=D)
     spheres = Spheres(obstacles[None, :, :3].expand(2, -1, -1), obstacles[None, :, 3].expand(2, -1))

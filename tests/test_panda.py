@@ -14,6 +14,7 @@ import torch
 from random_fabrics import jacobians
 
 import torchfabrics as tf
+from torchfabrics import presets
 from torchfabrics.components import BaseInertia, JointLimits, SelfCollisionDistance, SphereDistance, Spheres
 from torchfabrics.maps import Context, Function, autograd_jacobians
 from torchfabrics.robots import PANDA_READY, load_panda, load_spheres
@@ -271,7 +272,7 @@ def test_panda_reach_obstacles_are_in_the_way():
     zero-penetration result above is the barrier's doing (measured penetration > 2 cm)."""
     example = load_example()
     robot = load_panda()
-    fabric = example.panda_fabric(robot, obstacles=False)
+    fabric = presets.panda_fabric(robot, obstacles=False)
     obs = torch.tensor(example.OBSTACLES, dtype=torch.float64)
     q, qd, qs = robot.ready[None].clone(), torch.zeros(1, 7, dtype=torch.float64), []
     with torch.no_grad():
