@@ -10,8 +10,9 @@ import math
 import torch
 from torch import Tensor
 
+from torchfabrics.components import sphere_gap
+
 from .core import FabricTask
-from .scene import sphere_gap
 from .state import State
 
 

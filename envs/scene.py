@@ -1,7 +1,7 @@
 """Scene geometry for the tasks and their samplers: sphere surface distances and fitting random circles.
 
-``sphere_gap`` is the one surface-distance formula of the envs (clearances, scene sampling, scripted policies,
-examples); ``sphere_gaps`` is its all-pairs layout.
+``sphere_gap`` (``torchfabrics.components``) is the one surface-distance formula (clearances, scene sampling,
+scripted policies, examples); ``sphere_gaps`` is its all-pairs layout.
 """
 
 from __future__ import annotations
@@ -9,19 +9,12 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
+from torchfabrics.components import sphere_gap
+
 
 def span(u: Tensor, lo, hi) -> Tensor:
     """Uniform numbers u in [0, 1) mapped to [lo, hi) (elementwise; lo and hi broadcast)."""
     return lo + (hi - lo) * u
-
-
-def sphere_gap(points: Tensor, centers: Tensor, radii, mask: Tensor | None = None) -> Tensor:
-    """Surface distances |p - c| - r (...) of points (..., d) to spheres with centers (..., d) and radii (...), all
-    broadcast; +inf where ``mask`` (...) is False. Summed over d one coordinate at a time (a reduction over a last
-    dim of 2 or 3 is several times slower)."""
-    comp = [(points[..., i] - centers[..., i]) ** 2 for i in range(points.shape[-1])]
-    gap = torch.sqrt(sum(comp[1:], comp[0])) - radii
-    return gap if mask is None else torch.where(mask, gap, float("inf"))
 
 
 def sphere_gaps(points: Tensor, centers: Tensor, radii: Tensor, mask: Tensor, extra=None) -> Tensor:

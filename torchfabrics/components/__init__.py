@@ -14,7 +14,7 @@ from .goal_shaping import GoalShaping, HorizontalGate
 from .inertia import BaseInertia
 from .limits import JointLimits, LimitMargins
 from .obstacle_geometries import ChompGeometry, CircleBarrier, FinslerRepulsionGeometry, RepulsionGeometry
-from .obstacles import SphereDistance, SphereObstacles, Spheres
+from .obstacles import SphereDistance, SphereObstacles, Spheres, sphere_gap
 from .polar import Polar
 from .redundancy import QuadraticPotential, RedundancyResolution
 from .segments import SegmentDistance, SegmentObstacles, closest_on_segments, segment_gaps
@@ -61,4 +61,5 @@ __all__ = [
     "attractor",
     "closest_on_segments",
     "segment_gaps",
+    "sphere_gap",
 ]

@@ -17,6 +17,15 @@ from ..maps import Context, Identity, TaskMap, linearize
 from .barrier import BarrierLeaf
 
 
+def sphere_gap(points: Tensor, centers: Tensor, radii, mask: Tensor | None = None) -> Tensor:
+    """Surface distances |p - c| - r (...) of points (..., d) to spheres with centers (..., d) and radii (...), all
+    broadcast; +inf where ``mask`` (...) is False. Summed over d one coordinate at a time (a reduction over a last
+    dim of 2 or 3 is several times slower). The one surface-distance formula of the library (envs included)."""
+    comp = [(points[..., i] - centers[..., i]) ** 2 for i in range(points.shape[-1])]
+    gap = torch.sqrt(sum(comp[1:], comp[0])) - radii
+    return gap if mask is None else torch.where(mask, gap, float("inf"))
+
+
 @dataclass(frozen=True)
 class Spheres:
     """K spheres per batch entry: centers (B, K, d), radii (B, K) > 0 where mask (B, K) is True."""
@@ -42,8 +51,7 @@ class Spheres:
 
     def signed_distance(self, points: Tensor) -> Tensor:
         """Surface distance |p - c| - r for points (B, P, d) -> (B, P, K); +inf for masked spheres."""
-        d = torch.linalg.vector_norm(points[:, :, None] - self.centers[:, None], dim=-1) - self.radii[:, None]
-        return torch.where(self.active[:, None], d, torch.full_like(d, float("inf")))
+        return sphere_gap(points[:, :, None], self.centers[:, None], self.radii[:, None], self.active[:, None])
 
 
 class SphereDistance(TaskMap):
