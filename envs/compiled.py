@@ -49,7 +49,11 @@ class CompiledStep:
         # A copy of the code object per instance gives each its own cache.
         own = _fast_step.__code__.replace()
         fast_step = types.FunctionType(own, _fast_step.__globals__, _fast_step.__name__)
+        # inductor (torch 2.13) miscompiles PlanarArm's step at batch 1 (qd off by ~1): the acceptance test catches it
+        # and every such step is recomputed eagerly (``fallbacks``). Passing inductor options (reorder_for_locality
+        # off fixes that graph) makes PointMass's batch-1 step silently wrong instead, so none are passed.
         self._fast_step = torch.compile(fast_step, dynamic=False, fullgraph=True)
+        self.fallbacks = 0  # compiled steps recomputed eagerly (a row failed the acceptance test)
         self._warm = False  # the first step runs eagerly: it fills the lazy caches (e.g. constants cast to the dtype)
 
     def __call__(self, state: State, action: Tensor) -> StepResult:
@@ -65,5 +69,6 @@ class CompiledStep:
             )
         finite = torch.isfinite(torch.cat([q, qd, obs, reward[:, None], info["energy"][:, None]], -1)).all()
         if not bool(finite & whole.all()):
+            self.fallbacks += 1
             return self.task.step(state, action)  # the eager safe step substeps the rows that need it
         return StepResult(State(q, qd, scene, hold), obs, reward, terminated, info)

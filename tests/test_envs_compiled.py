@@ -46,6 +46,23 @@ def test_compiled_step_equals_eager_step(env_class):
         compiled.step(bad)
 
 
+@pytest.mark.slow
+@pytest.mark.parametrize("env_class", [PointMassVectorEnv, PandaReachVectorEnv])
+def test_compiled_step_takes_the_compiled_path_at_batch_one(env_class):
+    """One env, 20 steps of small random actions from a seeded reset: every step after the first (eager) one is the
+    compiled result, none recomputed eagerly, and it equals the eager step. (PlanarArm's batch-1 graph is
+    miscompiled by inductor and caught by the acceptance test: it falls back every step, see CompiledStep.)"""
+    eager, compiled = env_class(num_envs=1), env_class(num_envs=1, compile=True)
+    actions = np.random.default_rng(1).uniform(-0.5, 0.5, (20, 1, eager.single_action_space.shape[0]))
+    eager.reset(seed=5)
+    compiled.reset(seed=5)
+    for a in actions:
+        obs_e, *_ = eager.step(a)
+        obs_c, *_ = compiled.step(a)
+        np.testing.assert_allclose(obs_c, obs_e, rtol=0, atol=1e-5)
+    assert compiled._step.fallbacks == 0
+
+
 def test_compiled_step_refuses_rk4():
     env = PointMassVectorEnv(num_envs=2, method="rk4")
     with pytest.raises(ValueError, match="compiled step needs method"):
