@@ -64,7 +64,7 @@ def test_compiled_point_mass_equals_eager_at_every_batch_size_with_two_graphs(dt
 def test_compiled_planar_arm_returns_the_eager_info():
     fabric = planar_arm_fabric(PlanarArm(lengths=(1.0, 1.0, 0.8), lower=[-2.8] * 3, upper=[2.8] * 3)).double()
     compiled = tf.compile(fabric)
-    for B in (4, 9):
+    for B in (1, 4, 9):
         q, qd, inputs = planar_case(B, torch.float64)
         qdd, info = compiled(q, qd, return_info=True, **inputs)
         want, want_info = fabric(q, qd, return_info=True, **inputs)

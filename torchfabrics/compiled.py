@@ -90,7 +90,8 @@ def _run(flat: _Flat, *args: Tensor):
 
 
 class CompiledFabric:
-    """``fabric`` compiled: call it as the fabric (see the module docstring)."""
+    """``fabric`` compiled: call it as the fabric (see the module docstring). Compile a finished fabric: a later
+    change to a component's Python constant is not seen (learnable parameters are tensors and are)."""
 
     def __init__(self, fabric: Fabric, **options):
         if not isinstance(fabric, Fabric):
@@ -98,38 +99,39 @@ class CompiledFabric:
         # inductor's C++ wrapper: about 130 us less per call than its Python one (bench/bench_compile.py)
         self.fabric = fabric
         self.options = {"fullgraph": True, **options, "options": {"cpp_wrapper": True, **options.get("options", {})}}
-        self._graphs: dict = {}  # (return_info, dtype, device, batch 1?) -> (flat module, compiled function)
+        self._graphs: dict = {}  # key -> [flat module, compiled function, compiled once?]
         self._names = frozenset(fabric.inputs)
         self.compiles = 0
 
     def __call__(self, q: Tensor, qd: Tensor, return_info: bool = False, **inputs):
         """qdd (B, n) (and a ``FabricInfo`` with ``return_info``), as ``fabric(q, qd, **inputs)``."""
+        with unchecked():  # shapes, dtypes and names here; the values in the graph's ok flag
+            q, qd = check_state(q, qd)
+            check_inputs(inputs, self._names, "CompiledFabric")
+            args = [t.contiguous() for t in (q, qd, *_flatten(self.fabric, broadcast_inputs(inputs, q.shape[0])))]
+        # everything a graph depends on besides the batch size: each key has its own graph and torch.compile cache
+        # (one entry), so its guards need not run (skip_guard_eval_unsafe below)
         key = (
             bool(return_info),
-            getattr(q, "dtype", None),
-            getattr(q, "device", None),
-            getattr(q, "shape", (0,))[0] == 1,
+            torch.is_grad_enabled(),
+            q.shape[0] == 1,
+            q.device,
+            *((t.dtype, t.shape[1:], t.requires_grad) for t in args),
         )
         graph = self._graphs.get(key)
         if graph is None:  # the first call of a kind runs eagerly (all checks; it fills lazy caches), then compiles
             result = self.fabric(q, qd, return_info=return_info, **inputs)
-            # a copy of _run's code object per graph: torch.compile caches per code object, so graphs of other
-            # fabrics never share (and fill) one cache
-            run = types.FunctionType(_run.__code__.replace(), _run.__globals__, _run.__name__)
-            self._graphs[key] = (
-                _Flat(self.fabric, broadcast_inputs(inputs, q.shape[0]), bool(return_info)),
-                torch.compile(run, **self.options),
-            )
+            run = types.FunctionType(_run.__code__.replace(), _run.__globals__, _run.__name__)  # its own cache
+            flat = _Flat(self.fabric, broadcast_inputs(inputs, q.shape[0]), bool(return_info))
+            self._graphs[key] = [flat, torch.compile(run, **self.options), False]
             self.compiles += 1
             return result
-        with unchecked():  # shapes, dtypes and names here; the values in the graph's ok flag
-            q, qd = check_state(q, qd)
-            check_inputs(inputs, self._names, "CompiledFabric")
-            args = (q, qd, *_flatten(self.fabric, broadcast_inputs(inputs, q.shape[0])))
-            if q.shape[0] > 1:
-                for t in args:
-                    torch._dynamo.mark_dynamic(t, 0)
+        if q.shape[0] > 1:
+            for t in args:
+                torch._dynamo.mark_dynamic(t, 0)
+        with unchecked(), torch.compiler.set_stance(skip_guard_eval_unsafe=graph[2]):
             out = graph[1](graph[0], *args)
+        graph[2] = True
         if not bool(out[1].all()):  # an edge check failed: the eager call raises (or returns) what eager does
             return self.fabric(q, qd, return_info=return_info, **inputs)
         if not return_info:
