@@ -1,4 +1,5 @@
-"""Training and evaluation of SB3 agents on the torchfabrics environments (``python -m torchfabrics.train``).
+"""Training and evaluation of SB3 (or, with ``engine: rllib``, Ray RLlib) agents on the torchfabrics environments
+(``python -m torchfabrics.train``).
 
 from torchfabrics.train import load_config, train, evaluate
 config = load_config("planar_arm_ppo", ["total_steps=200000"])

@@ -1,4 +1,4 @@
-"""Training callbacks: learning-curve evaluations (CSV + SB3 logger) and resumable checkpoints."""
+"""Learning curves and resumable checkpoints, with their SB3 callbacks (CSV + SB3 logger)."""
 
 from __future__ import annotations
 
@@ -7,13 +7,14 @@ import math
 import os
 import shutil
 import time
+from collections.abc import Callable
 from pathlib import Path
 
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
 from .config import RunConfig
-from .evaluation import evaluate, read_csv, write_csv
+from .evaluation import Metrics, evaluate, read_csv, write_csv
 
 CHECKPOINT = "checkpoint"  # folder of the latest checkpoint in a run directory
 PREVIOUS = "checkpoint.prev"  # the checkpoint before it: where a run resumes if the latest is corrupted
@@ -38,39 +39,62 @@ class Clock:
         return {"wall_s": round(wall, 2), "cpu_s": round(cpu, 2)}
 
 
-class CurveCallback(BaseCallback):
-    """Evaluate the deterministic policy on ``config.eval.episodes`` fixed episodes at the start, every
-    ``config.eval.every`` env steps and at the end; append the points to ``path`` (CSV: steps, wall_s, cpu_s and
-    the ``Metrics`` fields) and record them as ``eval/*`` in SB3's logger (tensorboard when enabled)."""
+class LearningCurve:
+    """A run's ``curve.csv`` (steps, wall_s, cpu_s and the ``Metrics`` fields): the deterministic policy evaluated
+    on ``config.eval.episodes`` fixed episodes at the start, every ``config.eval.every`` env steps and at the end."""
 
     def __init__(self, config: RunConfig, path: Path, clock: Clock):
-        super().__init__()
         self.config, self.path, self.clock = config, path, clock
         self.rows = read_csv(path) if path.exists() else []
         self.next = 0
 
-    def _evaluate(self) -> None:
+    def restart(self, steps: int) -> None:
+        """Drop the points at or after ``steps`` (a run resumed from a checkpoint at ``steps`` evaluates again)."""
+        self.rows = [row for row in self.rows if row["steps"] < steps]
+
+    def due(self, steps: int) -> bool:
+        return steps >= self.next
+
+    def add(self, policy, steps: int) -> Metrics:
+        """Evaluate ``policy`` at ``steps`` env steps; append and write the point."""
         c = self.config
-        metrics = evaluate(self.model, c.env, c.env_kwargs, c.eval.episodes, c.eval.seed)
-        self.rows.append({"steps": self.model.num_timesteps, **self.clock.times(), **metrics.row()})
+        metrics = evaluate(policy, c.env, c.env_kwargs, c.eval.episodes, c.eval.seed)
+        self.rows.append({"steps": steps, **self.clock.times(), **metrics.row()})
         write_csv(self.path, self.rows)
+        every = c.eval.every or c.total_steps
+        self.next = (steps // every + 1) * every
+        return metrics
+
+    def finish(self, policy, steps: int) -> None:
+        """The end point, unless the last evaluation was at ``steps``."""
+        if self.rows[-1]["steps"] < steps:
+            self.add(policy, steps)
+
+
+class CurveCallback(BaseCallback):
+    """SB3's side of the ``LearningCurve``; each point is also recorded as ``eval/*`` in SB3's logger (tensorboard
+    when enabled)."""
+
+    def __init__(self, config: RunConfig, path: Path, clock: Clock):
+        super().__init__()
+        self.curve = LearningCurve(config, path, clock)
+
+    def _evaluate(self) -> None:
+        metrics = self.curve.add(self.model, self.model.num_timesteps)
         for key, value in metrics.row().items():
             self.logger.record(f"eval/{key}", value)
-        every = c.eval.every or c.total_steps
-        self.next = (self.model.num_timesteps // every + 1) * every
 
     def _on_training_start(self) -> None:
-        steps = self.model.num_timesteps
-        self.rows = [row for row in self.rows if row["steps"] < steps]  # drop points after the resumed checkpoint
+        self.curve.restart(self.model.num_timesteps)
         self._evaluate()
 
     def _on_step(self) -> bool:
-        if self.model.num_timesteps >= self.next:
+        if self.curve.due(self.model.num_timesteps):
             self._evaluate()
         return True
 
     def _on_training_end(self) -> None:
-        if self.rows[-1]["steps"] < self.model.num_timesteps:
+        if self.curve.rows[-1]["steps"] < self.model.num_timesteps:
             self._evaluate()
 
 
@@ -104,18 +128,27 @@ def write_atomic(path: Path, text: str) -> None:
 
 
 def save_checkpoint(model, folder: Path, clock: Clock) -> None:
-    """Write ``model`` (and its replay buffer) as the checkpoint ``folder``, atomically: the files go to a staging
-    folder (``state.json`` last), then renames move the current checkpoint to ``<folder>.prev`` (replacing the one
-    before) and the staging folder to ``folder``. A crash at any point leaves a complete checkpoint in ``folder``
-    or ``<folder>.prev``; a checkpoint without ``state.json`` is incomplete and ignored."""
+    """Write the SB3 agent ``model`` (and its replay buffer) as the checkpoint ``folder`` (``commit_checkpoint``)."""
+
+    def write(staging: Path) -> None:
+        model.save(staging / "model.zip")
+        if isinstance(model, OffPolicyAlgorithm):
+            model.save_replay_buffer(staging / "replay_buffer.pkl")
+
+    commit_checkpoint(folder, int(model.num_timesteps), clock, write)
+
+
+def commit_checkpoint(folder: Path, steps: int, clock: Clock, write: Callable[[Path], None]) -> None:
+    """Replace the checkpoint ``folder`` atomically: ``write(staging)`` writes the agent's files to a staging folder,
+    then ``state.json`` (steps, wall_s, cpu_s) goes last, then renames move the current checkpoint to
+    ``<folder>.prev`` (replacing the one before) and the staging folder to ``folder``. A crash at any point leaves a
+    complete checkpoint in ``folder`` or ``<folder>.prev``; a checkpoint without ``state.json`` is incomplete and
+    ignored."""
     staging, previous = folder.with_name(f"{folder.name}.tmp"), folder.with_name(f"{folder.name}.prev")
     shutil.rmtree(staging, ignore_errors=True)
     staging.mkdir(parents=True)
-    model.save(staging / "model.zip")
-    if isinstance(model, OffPolicyAlgorithm):
-        model.save_replay_buffer(staging / "replay_buffer.pkl")
-    state = {"steps": int(model.num_timesteps), **clock.times()}
-    write_atomic(staging / "state.json", json.dumps(state))
+    write(staging)
+    write_atomic(staging / "state.json", json.dumps({"steps": steps, **clock.times()}))
     if folder.exists():
         shutil.rmtree(previous, ignore_errors=True)
         os.replace(folder, previous)

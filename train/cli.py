@@ -1,6 +1,7 @@
 """Command line: ``torchfabrics`` (console script) or ``python -m torchfabrics.train``.
 
 python -m torchfabrics.train train planar_arm_ppo --seed 1 --set hyperparams.learning_rate=1.0e-3
+python -m torchfabrics.train train planar_arm_ppo --engine rllib --num-env-runners 2 --ray-address auto
 python -m torchfabrics.train evaluate outputs/runs/planar_arm_ppo/seed1 --episodes 1000 --greedy
 python -m torchfabrics.train compare outputs/runs/*/seed* --out outputs/compare
 python -m torchfabrics.train demo                       # the default config end to end (make demo)
@@ -18,16 +19,26 @@ from pathlib import Path
 import torch
 
 from .compare import greedy_metrics, group_runs, load_run, plot_curves, table
-from .config import load_config
+from .config import ENGINES, load_config
 from .evaluation import GREEDY, evaluate, write_csv
 from .results import default_configs, report, run_all
-from .training import load_agent, train
+from .rllib_algos import rllib_engine
+from .training import load_agent, model_path, train
 
 DEFAULT_CONFIG = "planar_arm_ppo"
 
 
 def _overrides(args: argparse.Namespace) -> list[str]:
-    flags = {"seed": getattr(args, "seed", None), "total_steps": args.total_steps, "num_envs": args.num_envs}
+    """The run options as config overrides; joins the Ray cluster of ``--ray-address`` first."""
+    if args.ray_address:
+        rllib_engine().connect(args.ray_address)
+    flags = {
+        "seed": getattr(args, "seed", None),
+        "total_steps": args.total_steps,
+        "num_envs": args.num_envs,
+        "engine": args.engine,
+        "rllib.num_env_runners": args.num_env_runners,
+    }
     return [*args.set, *(f"{k}={v}" for k, v in flags.items() if v is not None)]
 
 
@@ -36,6 +47,13 @@ def _add_run_options(p: argparse.ArgumentParser, seed: bool = True) -> None:
         p.add_argument("--seed", type=int, help="override the config's seed")
     p.add_argument("--total-steps", type=int, help="override total_steps (env steps)")
     p.add_argument("--num-envs", type=int, help="override num_envs")
+    p.add_argument("--engine", choices=ENGINES, help="override engine: sb3 (this process) or rllib (Ray RLlib)")
+    p.add_argument("--num-env-runners", type=int, help="override rllib.num_env_runners (env runner processes)")
+    p.add_argument(
+        "--ray-address",
+        help="rllib: join this Ray cluster ('auto': the one this node is in; default: RAY_ADDRESS, "
+        "else a local instance)",
+    )
     p.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override a field (eval.every=0)")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
 
@@ -52,7 +70,7 @@ def cmd_evaluate(args: argparse.Namespace) -> None:
     run_dir = Path(args.run)
     config = load_config(run_dir / "config.yaml")
     episodes, seed = args.episodes or config.eval.final_episodes, config.eval.seed if args.seed is None else args.seed
-    agent = load_agent(config, run_dir / "model.zip")
+    agent = load_agent(config, model_path(config, run_dir))
     rows = {config.name: evaluate(agent, config.env, config.env_kwargs, episodes, seed)}
     if args.greedy:
         kwargs = {k: v for k, v in config.env_kwargs.items() if k != "action_mode"}
@@ -100,7 +118,9 @@ def cmd_results(args: argparse.Namespace) -> None:
 
 
 def parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="torchfabrics", description="Train and evaluate SB3 agents on torchfabrics envs.")
+    p = argparse.ArgumentParser(
+        prog="torchfabrics", description="Train and evaluate SB3 or RLlib agents on torchfabrics envs."
+    )
     p.add_argument("--threads", type=int, default=1, help="torch threads outside training (a run uses its config's)")
     sub = p.add_subparsers(dest="command", required=True)
     t = sub.add_parser("train", help="train an agent from a config (resumes an interrupted run)")

@@ -73,12 +73,19 @@ def spread(values: Sequence[float], fmt: str) -> str:
 
 def table(groups: dict[str, Sequence[Run | Metrics]], threshold: float = 0.8) -> str:
     """A Markdown table: one row per label (runs: mean ± std over seeds; "(k/n)": only k of n runs have the
-    value); runs add the env steps to ``threshold`` success and the wall-clock of a run."""
+    value); runs add the env steps to ``threshold`` success and the wall-clock of a run. Rows of runs on one env
+    with different budgets (``total_steps``) carry their budget in the label."""
     header = ["agent", "seeds", *(h for h, _ in COLUMNS.values()), f"steps to {threshold:.0%}", "wall-clock (min)"]
     lines = ["| " + " | ".join(header) + " |", "|" + "---|" + "---:|" * (len(header) - 1)]
+    budgets: dict[str, set[int]] = {}
+    for items in groups.values():
+        for run in (item for item in items if isinstance(item, Run)):
+            budgets.setdefault(run.config.env, set()).add(run.config.total_steps)
     for label, items in groups.items():
         metrics = [Metrics(**item.summary["metrics"]) if isinstance(item, Run) else item for item in items]
         runs = [item for item in items if isinstance(item, Run)]
+        if runs and len(budgets[runs[0].config.env]) > 1:
+            label = f"{label} ({runs[0].config.total_steps:,} steps)"
         cells = [label, str(len(runs)) if runs else "—"]
         cells += [spread([getattr(m, key) for m in metrics], fmt) for key, (_, fmt) in COLUMNS.items()]
         reached = spread([steps_to(r.curve, threshold) for r in runs], "{:,.0f}")
@@ -102,11 +109,45 @@ def greedy_metrics(runs: Sequence[Run]) -> dict[str, Metrics]:
 
 
 def group_runs(runs: Sequence[Run]) -> dict[str, list[Run]]:
-    """Runs by config name, in the order first seen."""
+    """Runs by config name, in the order first seen: the seeds a table averages. Raises ValueError naming the runs
+    if two of one name differ in their config other than the seed (``total_steps``, their length, included) or
+    share a seed (one seed counts once)."""
     groups: dict[str, list[Run]] = {}
     for run in runs:
         groups.setdefault(run.config.name, []).append(run)
+    for name, members in groups.items():
+        seen: dict[int, Path] = {}
+        for run in members:
+            if run.config.seed in seen:
+                raise ValueError(
+                    f"seed {run.config.seed} of {name!r} appears twice ({seen[run.config.seed]} and {run.path}): "
+                    "a seed counts once"
+                )
+            seen[run.config.seed] = run.path
+            differences = config_differences(members[0].config, run.config)
+            if differences:
+                raise ValueError(
+                    f"runs of {name!r} differ in {'; '.join(differences)} ({members[0].path} vs {run.path}): only the "
+                    "seeds of one config are averaged (give a different config another name)"
+                )
     return groups
+
+
+def config_differences(a: RunConfig, b: RunConfig) -> list[str]:
+    """``"key: value_a vs value_b"`` for every (dotted) config key but ``seed`` where ``a`` and ``b`` differ."""
+    flat_a, flat_b = _flatten(a.to_dict()), _flatten(b.to_dict())
+    keys = [k for k in dict.fromkeys([*flat_a, *flat_b]) if k != "seed" and flat_a.get(k) != flat_b.get(k)]
+    return [f"{k}: {flat_a.get(k, '(unset)')} vs {flat_b.get(k, '(unset)')}" for k in keys]
+
+
+def _flatten(data: dict[str, Any], prefix: str = "") -> dict[str, Any]:
+    out: dict[str, Any] = {}
+    for key, value in data.items():
+        if isinstance(value, dict):
+            out.update(_flatten(value, f"{prefix}{key}."))
+        else:
+            out[f"{prefix}{key}"] = value
+    return out
 
 
 def plot_curves(groups: dict[str, Sequence[Run]], greedy: dict[str, Metrics], path: Path) -> None:
@@ -124,11 +165,11 @@ def plot_curves(groups: dict[str, Sequence[Run]], greedy: dict[str, Metrics], pa
             runs = [r for r in runs if r.config.env == env and r.curve]
             if not runs:
                 continue
+            # the seeds' curves on the first one's steps (a resumed run or RLlib evaluates at other steps)
             steps = np.array([row["steps"] for row in runs[0].curve])
-            length = min(len(r.curve) for r in runs)
-            success = np.array([[row["success"] for row in r.curve[:length]] for r in runs])  # (seeds, points)
-            line = ax.plot(steps[:length], success.mean(0), label=f"{label} ({len(runs)} seeds)")[0]
-            ax.fill_between(steps[:length], success.min(0), success.max(0), color=line.get_color(), alpha=0.2)
+            success = np.array([_on_steps(r.curve, steps) for r in runs])  # (seeds, points)
+            line = ax.plot(steps, success.mean(0), label=f"{label} ({len(runs)} seeds)")[0]
+            ax.fill_between(steps, success.min(0), success.max(0), color=line.get_color(), alpha=0.2)
         for label, metrics in greedy.items():
             if label.endswith(f"({env.split('/')[-1]})"):
                 ax.axhline(metrics.success, color="k", linestyle="--", label=label)
@@ -139,3 +180,8 @@ def plot_curves(groups: dict[str, Sequence[Run]], greedy: dict[str, Metrics], pa
     Path(path).parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(path, dpi=90)
     plt.close(fig)
+
+
+def _on_steps(curve: Sequence[dict[str, Any]], steps: np.ndarray) -> np.ndarray:
+    """The success rate of ``curve`` at ``steps`` (linear between its points)."""
+    return np.interp(steps, [row["steps"] for row in curve], [row["success"] for row in curve])

@@ -1,6 +1,7 @@
 """Run configs: a typed schema, strict YAML loading and ``key.sub=value`` overrides.
 
-A config file holds numbers, booleans and registry keys only (an env id, an algorithm, an activation name);
+A config file holds numbers, booleans and registry keys only (an env id, an algorithm, an engine, an activation name);
+the env id may be given in its portable form (``torchfabrics.envs:torchfabrics/PlanarArm-v0``, ``portable_id``);
 ``base: NAME`` starts from another config in the same folder and deep-merges this file over it. An unknown
 key raises ``ValueError`` and a wrong type ``TypeError``, both naming the key (``hyperparams.n_steps``).
 
@@ -23,11 +24,13 @@ from torchfabrics.envs import ENVS  # also registers the env ids
 from torchfabrics.envs.core import ACTION_MODES, make_config
 
 from .algos import ACTIVATIONS, ALGORITHMS, HYPERPARAMS, POLICY_KWARGS
+from .rllib_algos import check_rllib
 
 # the shipped configs: package data of torchfabrics.configs (the repository's configs/; in a wheel, site-packages)
 CONFIG_DIR = Path(files("torchfabrics.configs"))
 EVAL_SEED = 2**40  # evaluation episodes' seeds start here: far from every training seed
 TRAIN_SEED_STRIDE = 2**20  # run seed s trains on env seeds s * stride + i (no episode shared between seeds)
+PORTABLE_PREFIX = "torchfabrics.envs:"  # envs.portable_id's form of an id
 ENV_OPTIONS = {"action_mode": str}  # env arguments a config may set besides the env's config fields
 
 
@@ -39,6 +42,16 @@ class EvalConfig:
     episodes: int = 200  # episodes per learning-curve point
     final_episodes: int = 1000  # episodes of the final evaluation
     seed: int = EVAL_SEED
+
+
+ENGINES = ("sb3", "rllib")
+
+
+@dataclass(frozen=True)
+class RLlibConfig:
+    """Options of the rllib engine (``train/rllib.py``); the sb3 engine ignores them."""
+
+    num_env_runners: int = 0  # env runner processes sampling num_envs / num_env_runners sub-envs each (0: the driver)
 
 
 @dataclass(frozen=True)
@@ -57,6 +70,8 @@ class RunConfig:
     eval: EvalConfig = field(default_factory=EvalConfig)
     checkpoint_every: int = 0  # env steps between checkpoints (0: none)
     threads: int = 1  # torch threads
+    engine: str = "sb3"  # an ENGINES key: stable-baselines3 in this process, or Ray RLlib (env runner processes)
+    rllib: RLlibConfig = field(default_factory=RLlibConfig)
 
     def to_dict(self) -> dict[str, Any]:
         """Plain YAML-ready data (tuples as lists) that ``from_dict`` turns back into an equal config."""
@@ -232,9 +247,12 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     if missing:
         raise ValueError(f"missing config key(s) {missing}")
     values: dict[str, Any] = {}
-    for key in ("env", "algo", "name", "total_steps", "num_envs", "seed", "checkpoint_every", "threads"):
+    for key in ("env", "algo", "name", "total_steps", "num_envs", "seed", "checkpoint_every", "threads", "engine"):
         if key in data:
             values[key] = check_value(data[key], hints[key], key)
+    values["env"] = values["env"].removeprefix(PORTABLE_PREFIX)  # the portable id names the same env
+    if values.get("engine", "sb3") not in ENGINES:
+        raise ValueError(f"engine must be one of {list(ENGINES)}; got {values['engine']!r}")
     if values["algo"] not in ALGORITHMS:
         raise ValueError(f"algo must be one of {sorted(ALGORITHMS)}; got {values['algo']!r}")
     algo = values["algo"]
@@ -245,12 +263,17 @@ def from_dict(data: dict[str, Any]) -> RunConfig:
     _check_ranges(values["policy_kwargs"], "policy_kwargs")
     eval_hints = typing.get_type_hints(EvalConfig)
     values["eval"] = EvalConfig(**_check_mapping(_section(data, "eval"), eval_hints, "eval"))
+    rllib_hints = typing.get_type_hints(RLlibConfig)
+    values["rllib"] = RLlibConfig(**_check_mapping(_section(data, "rllib"), rllib_hints, "rllib"))
     for key in ("total_steps", "num_envs", "threads"):
         _check_positive(values.get(key, 1), key)
     _check_positive(values.get("checkpoint_every", 0), "checkpoint_every", allow_zero=True)
     _check_positive(values["eval"].every, "eval.every", allow_zero=True)
     _check_positive(values["eval"].episodes, "eval.episodes")
     _check_positive(values["eval"].final_episodes, "eval.final_episodes")
+    _check_positive(values["rllib"].num_env_runners, "rllib.num_env_runners", allow_zero=True)
+    if values.get("engine") == "rllib":
+        check_rllib(algo, values["hyperparams"], values.get("num_envs", 16), values["rllib"].num_env_runners)
     _check_seeds(values)
     return RunConfig(**values)
 

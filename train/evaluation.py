@@ -12,11 +12,10 @@ import math
 from collections.abc import Sequence
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Any
+from typing import Any, Protocol
 
 import gymnasium as gym
 import numpy as np
-from stable_baselines3.common.base_class import BaseAlgorithm
 
 GREEDY = "greedy"  # the policy "action 0": target = goal (potential mode only)
 BATCH = 500  # sub-envs stepped together
@@ -38,25 +37,31 @@ class Metrics:
         return dataclasses.asdict(self)
 
 
-def _act(policy: BaseAlgorithm | str, obs: np.ndarray, action_dim: int) -> np.ndarray:
+class Policy(Protocol):
+    """What the evaluation acts with: an SB3 model or ``train.rllib.RLlibPolicy``."""
+
+    def predict(self, observation: np.ndarray, deterministic: bool = False) -> tuple[np.ndarray, Any]: ...
+
+
+def _act(policy: Policy | str, obs: np.ndarray, action_dim: int) -> np.ndarray:
     if isinstance(policy, str):
         return np.zeros((obs.shape[0], action_dim), np.float32)
     return policy.predict(obs, deterministic=True)[0]
 
 
-def _check_policy(policy: BaseAlgorithm | str, env_kwargs: dict[str, Any]) -> None:
+def _check_policy(policy: Policy | str, env_kwargs: dict[str, Any]) -> None:
     if isinstance(policy, str):
         if policy != GREEDY:
-            raise ValueError(f"policy must be an SB3 model or {GREEDY!r}; got {policy!r}")
+            raise ValueError(f"policy must be an SB3 model, an RLlibPolicy or {GREEDY!r}; got {policy!r}")
         if env_kwargs.get("action_mode", "potential") != "potential":
             raise ValueError("the greedy policy (action 0 = target at the goal) needs action_mode='potential'")
-    elif not isinstance(policy, BaseAlgorithm):
-        raise TypeError(f"policy must be an SB3 model or {GREEDY!r}; got {type(policy).__name__}")
+    elif not callable(getattr(policy, "predict", None)):
+        raise TypeError(f"policy must be an SB3 model, an RLlibPolicy or {GREEDY!r}; got {type(policy).__name__}")
 
 
-def evaluate(policy: BaseAlgorithm | str, env_id: str, env_kwargs: dict[str, Any], episodes: int, seed: int) -> Metrics:
+def evaluate(policy: Policy | str, env_id: str, env_kwargs: dict[str, Any], episodes: int, seed: int) -> Metrics:
     """Run ``episodes`` seeded episodes (seeds ``seed`` .. ``seed + episodes - 1``) of ``env_id`` with
-    ``env_kwargs`` under ``policy`` (an SB3 model, acting deterministically, or ``GREEDY``)."""
+    ``env_kwargs`` under ``policy`` (a ``Policy``, acting deterministically, or ``GREEDY``)."""
     _check_policy(policy, env_kwargs)
     if not isinstance(episodes, int) or episodes < 1:
         raise ValueError(f"episodes must be a positive integer; got {episodes!r}")

@@ -1,13 +1,15 @@
-"""Train an SB3 agent from a ``RunConfig`` into a run directory (resumable; a finished run is skipped).
+"""Train an agent from a ``RunConfig`` into a run directory (resumable; a finished run is skipped) with SB3 or, for
+``engine: rllib``, with Ray RLlib (``train/rllib.py``).
 
 A run directory holds ``config.yaml`` (the resolved config), ``curve.csv`` (learning curve), ``checkpoint/``
-(the latest checkpoint), ``model.zip`` (the final agent), ``eval.csv`` (its final evaluation),
+(the latest checkpoint), ``model.zip`` (the final agent; ``model/`` with RLlib), ``eval.csv`` (its final evaluation),
 ``summary.json`` (steps, wall-clock and CPU seconds, final metrics) and ``tb/`` (tensorboard, if installed).
 """
 
 from __future__ import annotations
 
 import importlib.util
+import inspect
 import json
 import logging
 import shutil
@@ -36,11 +38,12 @@ from .callbacks import (
 )
 from .config import TRAIN_SEED_STRIDE, RunConfig, load_config, save_config
 from .evaluation import evaluate, write_csv
+from .rllib_algos import rllib_engine
 
 log = logging.getLogger(__name__)
 
 RUN_FILES = ("config.yaml", "curve.csv", "model.zip", "eval.csv", "summary.json")
-RUN_FOLDERS = (CHECKPOINT, PREVIOUS, STAGING, "tb")
+RUN_FOLDERS = (CHECKPOINT, PREVIOUS, STAGING, "tb", "model")
 
 
 def train_env_seed(config: RunConfig, steps_done: int = 0) -> int:
@@ -84,6 +87,8 @@ def train(config: RunConfig, run_dir: Path, progress_bar: bool = True, overwrite
         log.info("%s: done already (%s)", config.name, run_dir)
         return _read_summary(run_dir / "summary.json")
     torch.set_num_threads(config.threads)
+    if config.engine == "rllib":
+        return rllib_engine().train_rllib(config, run_dir, progress_bar)
     env = VecMonitor(make_sb3_env(config.env, config.num_envs, **config.env_kwargs))
     try:
         model, state, folder = resume(config, run_dir, env)
@@ -104,7 +109,7 @@ def train(config: RunConfig, run_dir: Path, progress_bar: bool = True, overwrite
     if config.checkpoint_every:
         callbacks.append(ResumableCheckpointCallback(run_dir / CHECKPOINT, config.checkpoint_every, clock))
     model.learn(
-        config.total_steps - steps_done,
+        steps_to_run(config, steps_done),  # the progress bar's total: what SB3 will run
         callback=callbacks,
         reset_num_timesteps=not state,
         tb_log_name="tb",
@@ -112,15 +117,27 @@ def train(config: RunConfig, run_dir: Path, progress_bar: bool = True, overwrite
     )
     model.save(run_dir / "model.zip")
     env.close()
-    metrics = evaluate(model, config.env, config.env_kwargs, config.eval.final_episodes, config.eval.seed)
+    return finish(config, run_dir, model, int(model.num_timesteps), clock)
+
+
+def steps_to_run(config: RunConfig, steps_done: int = 0) -> int:
+    """The env steps SB3 takes from ``steps_done`` to reach ``config.total_steps``: whole rollouts of ``n_steps``
+    (PPO) or ``train_freq`` (SAC) vector steps of ``num_envs`` env steps each."""
+    name = "n_steps" if config.algo == "ppo" else "train_freq"
+    default = inspect.signature(ALGORITHMS[config.algo].__init__).parameters[name].default
+    chunk = config.hyperparams.get(name, default) * config.num_envs
+    return -(-(config.total_steps - steps_done) // chunk) * chunk
+
+
+def finish(config: RunConfig, run_dir: Path, policy, steps: int, clock: Clock) -> dict[str, Any]:
+    """Evaluate the trained ``policy`` on the final evaluation episodes; write ``eval.csv`` and ``summary.json``
+    (steps, wall and CPU seconds, metrics) and return the summary."""
+    metrics = evaluate(policy, config.env, config.env_kwargs, config.eval.final_episodes, config.eval.seed)
     times = clock.times()
     write_csv(run_dir / "eval.csv", [{"name": config.name, "seed": config.seed, **metrics.row()}])
-    summary = {"name": config.name, "seed": config.seed, "steps": int(model.num_timesteps), **times}
-    summary["metrics"] = metrics.row()
+    summary = {"name": config.name, "seed": config.seed, "steps": steps, **times, "metrics": metrics.row()}
     write_atomic(run_dir / "summary.json", json.dumps(summary, indent=1))
-    log.info(
-        "%s seed %d: %d steps, %.0f s wall, %.0f s CPU", config.name, config.seed, summary["steps"], *times.values()
-    )
+    log.info("%s seed %d: %d steps, %.0f s wall, %.0f s CPU", config.name, config.seed, steps, *times.values())
     return summary
 
 
@@ -180,8 +197,16 @@ def _read_summary(path: Path) -> dict[str, Any]:
         ) from None
 
 
-def load_agent(config: RunConfig, path: Path, env=None) -> BaseAlgorithm:
-    """The agent saved at ``path`` (``model.zip``) of a run of ``config`` (its replay buffer too, if saved)."""
+def model_path(config: RunConfig, run_dir: Path) -> Path:
+    """Where a finished run of ``config`` keeps its agent: ``model.zip`` (SB3) or ``model/`` (an RLlib checkpoint)."""
+    return Path(run_dir) / ("model" if config.engine == "rllib" else "model.zip")
+
+
+def load_agent(config: RunConfig, path: Path, env=None):
+    """The agent saved at ``path`` (``model_path``) of a run of ``config``: an SB3 model (its replay buffer too, if
+    saved) or, for the rllib engine, an ``RLlibPolicy``."""
+    if config.engine == "rllib":
+        return rllib_engine().load_policy(path)
     model = ALGORITHMS[config.algo].load(path, env=env, device="cpu")
     buffer = Path(path).parent / "replay_buffer.pkl"
     if isinstance(model, OffPolicyAlgorithm) and buffer.exists():
