@@ -3,7 +3,8 @@
 The same runs as ``tests/test_envs_guarantees.py``, ``tests/test_envs_baselines.py`` and ``tests/test_envs_panda.py``
 (which assert on them): >= 1e5 env steps of mixed uniform, bang-bang and adversarial actions in potential mode
 and a quarter of that in acceleration mode (``envs.policies.mixed``); the first episodes of seeds 11.. under the
-greedy policy (target = goal) and, on trap scenes only, under a scripted detour.
+greedy policy (target = goal) and, on trap scenes only, under a scripted detour (none for Reach-v0, whose walls
+stand across any start-goal segment).
 
     python -m bench.bench_guarantees
 """
@@ -14,7 +15,7 @@ import functools
 
 import torch
 
-from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv
+from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv, ReachVectorEnv
 from torchfabrics.envs.harness import first_episode_success, stress
 from torchfabrics.envs.policies import greedy, lift_detour, mixed, waypoint
 
@@ -23,6 +24,7 @@ CASES = {
     "PointMass-v0": (PointMassVectorEnv, 1024, 100, 1024, waypoint),
     "PlanarArm-v0": (PlanarArmVectorEnv, 512, 200, 256, functools.partial(waypoint, prefer=(0.0, 1.0))),
     "PandaReach-v0": (PandaReachVectorEnv, 1024, 100, 256, lift_detour),
+    "Reach-v0 (UR5-like)": (ReachVectorEnv, 1024, 100, 256, None),
 }
 
 
@@ -36,12 +38,13 @@ def main() -> None:
         fabric = stress(env_class(num_envs=n), mixed(n, seed=1), steps, seed=3)
         raw = stress(env_class(num_envs=n, action_mode="acceleration"), mixed(n, seed=1), steps // 4, seed=3)
         success, trap = first_episode_success(env_class(num_envs=n_base), greedy, seed=11)
-        solved, _ = first_episode_success(env_class(num_envs=n_base, trap_fraction=1.0), detour, seed=11)
+        if detour is not None:
+            solved, _ = first_episode_success(env_class(num_envs=n_base, trap_fraction=1.0), detour, seed=11)
         print(
             f"| {name} | {fabric.steps:,} | {fabric.violations} / {fabric.raises} | "
             f"{fabric.min_clearance:.3g} / {fabric.min_limit_margin:.3g} | {raw.steps:,} | "
             f"{raw.violations:,} ({100 * raw.violations / raw.steps:.1f} %) | {100 * success.mean():.1f} % | "
-            f"{100 * success[trap].mean():.1f} % | {100 * solved.mean():.1f} % |",
+            f"{100 * success[trap].mean():.1f} % | {'—' if detour is None else f'{100 * solved.mean():.1f} %'} |",
             flush=True,
         )
 

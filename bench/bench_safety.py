@@ -15,7 +15,7 @@ from __future__ import annotations
 import numpy as np
 import torch
 
-from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv
+from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv, ReachVectorEnv
 from torchfabrics.envs.adversary import hill_climb
 from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import mixed
@@ -24,6 +24,8 @@ from torchfabrics.integrate import INTEGRATORS, evaluate, safe_step
 from .timing import medians
 
 ENVS = {"PointMass-v0": PointMassVectorEnv, "PlanarArm-v0": PlanarArmVectorEnv, "PandaReach-v0": PandaReachVectorEnv}
+ENVS["Reach-v0"] = ReachVectorEnv  # the UR5-like arm
+ARMS = ("PandaReach-v0", "Reach-v0")  # fewer options and steps
 OPTIONS = [{}, {"method": "euler"}, {"method": "rk4"}, {"rest_barrier": 0.0}, {"damping_minimum": 0.01}]
 
 
@@ -50,8 +52,8 @@ def main() -> None:
           "| rejected proposals per substep | stalled |")
     print("|---|---|---:|---:|---:|---:|---:|")
     for name, env_class in ENVS.items():
-        for option in OPTIONS if name != "PandaReach-v0" else OPTIONS[:2]:
-            n, steps = (256, 100) if name != "PandaReach-v0" else (128, 50)
+        for option in OPTIONS if name not in ARMS else OPTIONS[:2]:
+            n, steps = (256, 100) if name not in ARMS else (128, 50)
             env = env_class(num_envs=n, **option)
             r = stress(env, mixed(n, seed=1), steps, seed=3)
             per = r.substeps / max(r.steps, 1) / env.task.config.substeps

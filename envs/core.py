@@ -371,7 +371,7 @@ class FabricTask:
         obstacles = torch.cat([(scene.centers - mid) / half, radius, torch.ones_like(radius)], -1)
         obstacles = obstacles * mask[..., None]  # (B, K, d + 2): zeros in empty slots
         parts = [
-            2 * (q - self.lower) / (self.upper - self.lower) - 1,
+            self.joint_features(q),
             torch.tanh(state.qd / self.config.speed_scale),
             (ee - mid) / half,
             (goal - mid) / half,
@@ -379,6 +379,10 @@ class FabricTask:
             obstacles.flatten(1),
         ]
         return torch.cat(parts, -1).clamp(-1.0, 1.0)
+
+    def joint_features(self, q: Tensor) -> Tensor:
+        """The observed joint angles (B, n) in [-1, 1]: 2 (q - lower) / (upper - lower) - 1."""
+        return 2 * (q - self.lower) / (self.upper - self.lower) - 1
 
     def measure(self, q: Tensor, scene: Scene, points: Tensor | None = None) -> Measurement:
         """The ``Measurement`` at q (B, n); ``points``: ``body_points(q)`` if known."""

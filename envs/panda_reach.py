@@ -8,16 +8,12 @@ import torch
 from torch import Tensor
 
 from torchfabrics import checks
-from torchfabrics.fabric import Fabric
-from torchfabrics.maps import TaskMap
-from torchfabrics.presets import PandaFabric, panda_fabric
 from torchfabrics.robots import Robot, load_panda
 
 from .base import FabricEnv, FabricVectorEnv
-from .config import TaskConfig, preset_config
-from .core import Body, FabricTask
 from .rng import Draws
-from .scene import fit_circles, span, sphere_gap, sphere_gaps
+from .robot_reach import RobotReachConfig, RobotReachTask
+from .scene import centered, fit_circles, span, sphere_gaps
 from .state import Scene
 
 ROWS, COLUMNS = 3, 2  # the trap wall's spheres in a vertical plane through the base axis
@@ -40,26 +36,11 @@ DRAWS = Draws(
 
 
 @dataclass(frozen=True)
-class PandaReachConfig(TaskConfig):
-    """PandaReach-v0 constants (m, s, rad)."""
+class PandaReachConfig(RobotReachConfig):
+    """PandaReach-v0 constants (m, s, rad): ``RobotReachConfig``'s and the Panda's scene."""
 
-    dt: float = 0.05  # integrator step: any dt <= MAX_DT keeps the guarantee (safe steps); smaller is more accurate
-    substeps: int = 1
-    target_scale: float = 0.5  # target = goal + 0.5 a (m)
-    accel_scale: float = 5.0  # acceleration mode: qdd = 5 a (rad/s^2)
-    speed_scale: float = 1.5  # observed velocity tanh(qd / 1.5 rad/s)
-    success_radius: float = 0.05
     workspace_lo: tuple[float, float, float] = (-0.6, -1.0, 0.0)  # the box of targets and observed positions
     workspace_hi: tuple[float, float, float] = (1.0, 1.0, 1.2)
-    base_inertia: float = 0.1
-    posture_weight: float = 0.2  # lam of eq. 163, toward the ready pose
-    attractor_gain: float = 5.0  # k of eq. 124
-    barrier_lam: float = 0.01  # sphere and self-collision metrics (x in units of the summed radii: presets.PandaFabric)
-    damping_minimum: float = 1.0  # eq. 118's B_underbar (paper 0.01), as the other envs
-    damping_rate: float = 5.0
-    damping_radius: float = 0.15
-    speed: float = 1.5  # joint-space speed control (rad/s)
-    rest_barrier: float = 0.01  # a1 of presets.rest_barriers on limits, obstacles and self-collision pairs
     start: tuple[float, ...] = (0.0, -0.1, 0.0, -2.1, 0.0, 2.0, 0.785)  # reaching pose: TCP 0.52 m out, 0.36 m up
     start_noise: float = 0.1  # joints 2-7 start at ``start`` + uniform noise in [-0.1, 0.1]
     wall_radius: float = 0.12
@@ -74,15 +55,12 @@ class PandaReachConfig(TaskConfig):
     extra_radius: tuple[float, float] = (0.05, 0.12)
     free_margin: float = 0.15  # random spheres keep this from the start's sphere centers and from the goal
     gap: float = 0.15  # and this from each other and from the wall
-    max_episode_steps: int = 100
 
     def __post_init__(self) -> None:
         super().__post_init__()
         self.check_fields(
-            positive=("base_inertia", "posture_weight", "attractor_gain", "barrier_lam", "damping_minimum", "speed")
-            + ("damping_rate", "wall_radius", "wall_spacing"),
-            non_negative=("rest_barrier", "start_noise", "free_margin", "gap", "damping_radius", "wall_yaw")
-            + ("wall_clearance",),
+            positive=("wall_radius", "wall_spacing"),
+            non_negative=("start_noise", "free_margin", "gap", "wall_yaw", "wall_clearance"),
             ranges=("wall_distance", "wall_height", "trap_yaw", "goal_distance", "goal_height"),
             positive_ranges=("extra_radius",),
         )
@@ -93,94 +71,19 @@ class PandaReachConfig(TaskConfig):
         checks.check_numbers(self.start, "start", 7)
 
 
-def centered(k: int, spacing: float, like: Tensor) -> Tensor:
-    """k offsets (k,) ``spacing`` apart, centered on 0."""
-    return spacing * (torch.arange(k, dtype=like.dtype, device=like.device) - 0.5 * (k - 1))
-
-
-@dataclass(frozen=True)
-class PandaBody(Body):
-    """The Panda and its maps, shared by the fabric and the measurements."""
-
-    robot: Robot
-    points_map: TaskMap  # the link-sphere centers (B, 3 S), shared by the obstacle and self-collision groups
-    ee_map: TaskMap  # the TCP (B, 3)
-    measured_map: TaskMap  # the sphere centers and the TCP in one map (B, 3 (S + 1)), for the measurements
-    ready: Tensor  # (7,) the posture term's pose
-    sphere_radii: Tensor  # (S,) m
-    pairs: Tensor  # (C, 2) int64: the self-collision sphere pairs
-
-
-class PandaReachTask(FabricTask):
+class PandaReachTask(RobotReachTask):
     """The Panda reaching fabric task (see ``PandaReachEnv``)."""
 
     config_class = PandaReachConfig
-    dim, num_obstacles, draws = 3, WALL + EXTRA, DRAWS
-    body: PandaBody
+    num_obstacles, draws = WALL + EXTRA, DRAWS
 
-    def setup(self) -> PandaBody:
-        c, kw = self.config, {"dtype": self.dtype, "device": self.device}
-        robot = load_panda()
-        spheres = robot.spheres
-        offsets = torch.cat([spheres.centers, torch.zeros(1, 3, dtype=spheres.centers.dtype)])  # (S + 1, 3): + TCP
-        return PandaBody(
-            lower=robot.lower.to(**kw),
-            upper=robot.upper.to(**kw),
-            workspace_lo=torch.tensor(c.workspace_lo, **kw),
-            workspace_hi=torch.tensor(c.workspace_hi, **kw),
-            max_radius=max(c.wall_radius, c.extra_radius[1]),
-            robot=robot,
-            points_map=robot.collision_points(),
-            ee_map=robot.end_effector(),
-            measured_map=robot.points([*spheres.links, robot.end_link], offsets),
-            ready=robot.ready.to(**kw),
-            sphere_radii=robot.sphere_radii.to(**kw),
-            pairs=robot.self_collision_pairs.to(self.device),
-        )
+    def load_robot(self) -> Robot:
+        return load_panda()
 
-    @property
-    def robot(self) -> Robot:
-        return self.body.robot
-
-    @property
-    def ready(self) -> Tensor:
-        """(7,) the posture term's pose."""
-        return self.body.ready
-
-    @property
-    def sphere_radii(self) -> Tensor:
-        """(S,) the link spheres' radii (m)."""
-        return self.body.sphere_radii
-
-    def build_fabric(self) -> Fabric:
-        b = self.body
-        config = preset_config(PandaFabric, self.config)
-        return panda_fabric(b.robot, config, points=b.points_map, end_effector=b.ee_map)
-
-    def end_effector(self, q: Tensor) -> Tensor:
-        return self.body.ee_map(q)
-
-    def body_points(self, q: Tensor) -> Tensor:
-        return self.body.points_map(q).view(q.shape[0], -1, 3)
-
-    def clearance(self, q: Tensor, scene: Scene, points: Tensor | None = None) -> Tensor:
-        """Smallest surface distance (B,) between the link spheres (``points`` (B, S, 3), default: at q) and the
-        obstacles, and between the spheres of the self-collision pairs (m)."""
-        points, r = self.body_points(q) if points is None else points, self.sphere_radii  # (B, S, 3), (S,)
-        gap = sphere_gaps(points, scene.centers, scene.radii, scene.mask, r)  # (B, S, K)
-        i, j = self.body.pairs.unbind(-1)
-        self_gap = sphere_gap(points[:, i], points[:, j], r[i]) - r[j]  # (B, C)
-        return torch.minimum(gap.flatten(1).amin(-1), self_gap.amin(-1))
-
-    def kinematics(self, q: Tensor) -> tuple[Tensor, Tensor]:
-        """The link-sphere centers (B, S, 3) and the TCP (B, 3) from one forward kinematics."""
-        y = self.body.measured_map(q).view(q.shape[0], -1, 3)  # (B, S + 1, 3)
-        return y[:, :-1], y[:, -1]
-
-    def skeleton(self, q: Tensor) -> Tensor:
-        """Joint-frame origins and the TCP, (B, n + 2, 3)."""
-        frames = self.robot.chain.frames(q)[:, :, :3, 3]  # (B, n + 1, 3)
-        return torch.cat([frames, self.end_effector(q)[:, None]], 1)
+    def workspace(self, robot: Robot) -> tuple[Tensor, Tensor, float]:
+        c = self.config
+        lo, hi = (torch.tensor(v, dtype=torch.float64) for v in (c.workspace_lo, c.workspace_hi))
+        return lo, hi, max(c.wall_radius, c.extra_radius[1])
 
     def turn_from(self, q: Tensor, wall: Tensor, turn: Tensor, side: Tensor) -> Tensor:
         """Starts ``q`` (B, 7) whose link spheres come within ``wall_clearance`` of the ``wall`` spheres (B, WALL, 3)

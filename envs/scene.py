@@ -17,6 +17,11 @@ def span(u: Tensor, lo, hi) -> Tensor:
     return lo + (hi - lo) * u
 
 
+def centered(k: int, spacing: float, like: Tensor) -> Tensor:
+    """k offsets (k,) ``spacing`` apart, centered on 0."""
+    return spacing * (torch.arange(k, dtype=like.dtype, device=like.device) - 0.5 * (k - 1))
+
+
 def sphere_gaps(points: Tensor, centers: Tensor, radii: Tensor, mask: Tensor, extra=None) -> Tensor:
     """``sphere_gap`` of every point (B, P, d) to every sphere (B, K, d), radii (B, K): (B, P, K), +inf where
     ``mask`` (B, K) is False; ``extra`` (P,): the points' own radii (spheres against spheres)."""

@@ -1,8 +1,8 @@
 """A Franka Panda fabric reaching a sequence of targets among sphere obstacles.
 
-The fabric (``torchfabrics.presets.panda_fabric``, its default constants): base inertia, the 14 joint-limit margins
-as one barrier group, redundancy resolution toward the ready configuration (eq. 161-163), an attractor on the TCP
-(eq. 123-125), the link spheres (they cover the real links) against K obstacle spheres as one barrier group, a
+The fabric (``torchfabrics.presets.reaching_fabric``, its defaults: the Panda's): base inertia, the 14 joint-limit
+margins as one barrier group, redundancy resolution toward the ready configuration (eq. 161-163), an attractor on the
+TCP (eq. 123-125), the link spheres (they cover the real links) against K obstacle spheres as one barrier group, a
 self-collision barrier on the listed sphere pairs, damping switched by the goal distance and speed control. Each
 target starts from the previous target's final state.
 
@@ -24,7 +24,7 @@ from torch import Tensor
 import torchfabrics as tf
 from torchfabrics.components import Spheres
 from torchfabrics.envs.scene import sphere_gap, sphere_gaps
-from torchfabrics.presets import panda_fabric
+from torchfabrics.presets import reaching_fabric
 from torchfabrics.robots import Robot, load_panda
 
 TARGETS = ((0.45, 0.35, 0.35), (0.5, -0.35, 0.3), (0.35, -0.2, 0.75), (0.3, 0.45, 0.55), (0.55, 0.0, 0.45))  # m
@@ -60,7 +60,7 @@ def clearances(robot: Robot, q: Tensor, obstacles: Tensor) -> tuple[Tensor, Tens
 def reach(targets=TARGETS, obstacles=OBSTACLES, dt: float = DT, steps: int = STEPS) -> ReachResult:
     """Run the fabric through ``targets`` (N, 3) from the ready configuration at rest (float64)."""
     robot = load_panda()
-    fabric = panda_fabric(robot)
+    fabric = reaching_fabric(robot)
     obs = torch.tensor(obstacles, dtype=torch.float64)
     spheres = Spheres(obs[None, :, :3], obs[None, :, 3])
     q, qd = robot.ready[None].clone(), torch.zeros(1, robot.n, dtype=torch.float64)

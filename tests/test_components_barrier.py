@@ -93,6 +93,10 @@ def test_limit_margins_values_and_errors():
         LimitMargins([0.0, 0.0], [1.0])
     with pytest.raises(ValueError, match="finite"):
         LimitMargins([float("-inf")], [1.0])
+    one_sided = LimitMargins([-1.0, float("-inf")], [2.0, 1.0], skip_infinite=True)
+    assert torch.equal(one_sided(q), torch.tensor([[1.5, 0.75, 1.5]], dtype=D))  # q_2 - lower left out
+    with pytest.raises(ValueError, match="at least one must be finite"):
+        LimitMargins([float("-inf")], [float("inf")], skip_infinite=True)
     with pytest.raises(ValueError, match="q is outside the limits"):
         margins(torch.tensor([[0.5, 0.25], [2.5, 0.5]], dtype=D))
     with pytest.raises(ValueError, match=r"q must have shape \(B, 2\)"):

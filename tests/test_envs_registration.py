@@ -15,7 +15,12 @@ IDS = sorted(tfe.ENVS)
 
 
 def test_ids_are_registered_under_the_namespace():
-    assert IDS == ["torchfabrics/PandaReach-v0", "torchfabrics/PlanarArm-v0", "torchfabrics/PointMass-v0"]
+    assert IDS == [
+        "torchfabrics/PandaReach-v0",
+        "torchfabrics/PlanarArm-v0",
+        "torchfabrics/PointMass-v0",
+        "torchfabrics/Reach-v0",
+    ]
     for env_id in IDS:
         spec = gym.spec(env_id)
         assert spec.namespace == "torchfabrics" and spec.version == 0

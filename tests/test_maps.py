@@ -44,6 +44,8 @@ def test_identity_goal_offset_and_limits_match_autograd():
     assert_matches_autograd(tf.Identity(), q, qd)
     assert_matches_autograd(GoalOffset(), q, qd, goal=torch.randn(6, 3, dtype=D))
     assert_matches_autograd(LimitMargins([-9.0] * 3, [9.0] * 3), q, qd)
+    inf = float("inf")  # a continuous joint and a one-sided limit: their infinite margins left out
+    assert_matches_autograd(LimitMargins([-9.0, -inf, -inf], [9.0, inf, 9.0], skip_infinite=True), q, qd)
 
 
 def test_polar_matches_autograd_and_its_definition():

@@ -191,6 +191,8 @@ def test_shipped_files_are_packaged():
         "panda.urdf",
         "panda_spheres.yaml",
         "panda_surface.npz",
+        "ur5_like.urdf",
+        "ur5_like_spheres.yaml",
     ]
     globs = tomllib.loads((ROOT / "pyproject.toml").read_text())["tool"]["setuptools"]["package-data"]
     for name in names:

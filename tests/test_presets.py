@@ -1,21 +1,40 @@
 """torchfabrics.presets: each recipe builds from its dataclass of constants, the envs' fabrics are the presets
-built from their configs, and a bad constant raises naming its field."""
+built from their configs, and a bad constant raises naming its field. The reaching fabric serves any robot: the
+Panda's preset is it at scale 1, a robot twice the size moves exactly as the Panda in joint space, the orientation
+option turns the TCP to a target rotation."""
+
+import re
+from importlib.resources import files
 
 import pytest
 import torch
 
+import torchfabrics as tf
 from torchfabrics.components import Spheres
-from torchfabrics.envs import PandaReachTask, PlanarArmTask, PointMassTask
+from torchfabrics.envs import PandaReachTask, PlanarArmTask, PointMassTask, ReachTask
 from torchfabrics.envs.config import preset_config
 from torchfabrics.presets import (
+    SAFE_DT,
     PandaFabric,
     PlanarArmFabric,
     PointMassFabric,
+    ReachingFabric,
     panda_fabric,
     planar_arm_fabric,
     point_mass_fabric,
+    reaching_fabric,
+    size_scale,
 )
-from torchfabrics.robots import PlanarArm, load_panda
+from torchfabrics.robots import (
+    PANDA_READY,
+    CollisionSpheres,
+    PlanarArm,
+    Robot,
+    chain_from_urdf,
+    load_panda,
+    load_ur5_like,
+    load_urdf,
+)
 
 D = torch.float64
 
@@ -32,7 +51,7 @@ def test_point_mass_preset_is_the_sec_10_3_fabric():
     assert len(variant.forcing) == 3 and variant.speed is None and variant.inputs == ("gain", "goal", "obstacles")
 
 
-@pytest.mark.parametrize("task_class", [PointMassTask, PlanarArmTask, PandaReachTask])
+@pytest.mark.parametrize("task_class", [PointMassTask, PlanarArmTask, PandaReachTask, ReachTask])
 def test_the_envs_fabrics_are_the_presets(task_class):
     """Same terms, same constants: an env's fabric and its preset built from the env's config agree on a step."""
     task = task_class(dtype=D)
@@ -42,6 +61,7 @@ def test_the_envs_fabrics_are_the_presets(task_class):
         PointMassTask: lambda: point_mass_fabric(preset_config(PointMassFabric, task.config)),
         PlanarArmTask: lambda: planar_arm_fabric(task.body.arm, preset_config(PlanarArmFabric, task.config)),
         PandaReachTask: lambda: panda_fabric(task.robot, preset_config(PandaFabric, task.config)),
+        ReachTask: lambda: reaching_fabric(task.robot, preset_config(ReachingFabric, task.config)),
     }[task_class]().double()
     qd = torch.full_like(state.q, 0.3)
     torch.testing.assert_close(preset(state.q, qd, **inputs), task.fabric(state.q, qd, **inputs), rtol=0, atol=0)
@@ -53,12 +73,88 @@ def test_the_panda_preset_can_leave_out_its_sphere_groups():
     assert len(panda_fabric(robot, self_collision=False).leaves) == len(panda_fabric(robot).leaves) - 1
 
 
+def test_the_panda_preset_is_the_reaching_fabric_at_the_pandas_size():
+    """``reaching_fabric``'s defaults are the Panda's: its size scale is exactly 1 and the two fabrics agree bit for
+    bit (float64, a batch of states, obstacles)."""
+    robot = load_panda()
+    assert size_scale(robot) == 1.0 and ReachingFabric().scaled(1.0) == PandaFabric()
+    q, qd, inputs = reaching_state(robot, scale=1.0)
+    torch.testing.assert_close(
+        reaching_fabric(robot).double()(q, qd, **inputs), panda_fabric(robot).double()(q, qd, **inputs), rtol=0, atol=0
+    )
+
+
+def reaching_state(robot: Robot, scale: float):
+    """A batch of 8 states near ready, with a goal and two obstacle spheres ``scale`` times the Panda's scene."""
+    g = torch.Generator().manual_seed(0)
+    q = robot.ready + 0.3 * torch.randn(8, robot.n, generator=g, dtype=D)
+    qd = torch.randn(8, robot.n, generator=g, dtype=D)
+    centers = scale * torch.tensor([[[0.5, 0.0, 0.2], [0.0, 0.5, 0.9]]], dtype=D)
+    obstacles = Spheres(centers, scale * torch.tensor([[0.05, 0.1]], dtype=D))
+    return q, qd, {"goal": scale * torch.tensor([[0.4, 0.2, 0.4]], dtype=D), "obstacles": obstacles}
+
+
+def test_a_robot_twice_the_size_moves_the_same_in_joint_space():
+    """The Panda with every length doubled (URDF origins, spheres) in a doubled scene: the default reaching fabric
+    gives the same joint accelerations (its lengths, rates and gains scaled by ``size_scale`` = 2), so the Panda's
+    safe dt serves it too."""
+    panda = load_panda()
+    text = (files("torchfabrics.robots") / "assets" / "panda.urdf").read_text()
+    doubled = re.sub(
+        r'xyz="([^"]+)"', lambda m: 'xyz="' + " ".join(str(2 * float(v)) for v in m[1].split()) + '"', text
+    )
+    s = panda.spheres
+    spheres = CollisionSpheres(s.links, 2 * s.centers, 2 * s.radii, s.pairs)
+    big = Robot(chain_from_urdf(doubled, end_link="panda_hand_tcp"), "panda_hand_tcp", PANDA_READY, spheres)
+    assert size_scale(big) == 2.0 and big.reach == pytest.approx(2 * panda.reach, rel=1e-12)
+    q, qd, inputs = reaching_state(panda, scale=1.0)
+    _, _, doubled_inputs = reaching_state(panda, scale=2.0)
+    qdd = reaching_fabric(panda).double()(q, qd, **inputs)
+    torch.testing.assert_close(reaching_fabric(big).double()(q, qd, **doubled_inputs), qdd, rtol=1e-9, atol=1e-9)
+
+
+def rotation_error(a: torch.Tensor, b: torch.Tensor) -> float:
+    """The angle (rad) of the rotation between a (3, 3) and b (3, 3)."""
+    return float(torch.arccos(((torch.trace(a.T @ b) - 1) / 2).clamp(-1, 1)))
+
+
+def test_the_orientation_attractor_turns_the_tcp_to_the_target_rotation():
+    """UR5-like, 10 s from ready at ``SAFE_DT``: with ``orientation=True`` the TCP reaches the pose of a target
+    configuration (measured: 0.7 mm, 0.009 rad); the position fabric leaves the rotation 1.2 rad off."""
+    robot = load_ur5_like()
+    target = robot.ready + torch.tensor([0.3, -0.2, 0.3, 0.2, 0.3, 1.0], dtype=D)
+    pose = robot.chain.link_transforms(target[None], [robot.end_link])[0, 0]  # (4, 4)
+    inputs = {"goal": pose[None, :3, 3], "orientation": pose[None, :3, :3]}
+    q0, qd0 = robot.ready[None], torch.zeros(1, robot.n, dtype=D)
+    errors = {}
+    for orientation in (True, False):
+        fabric = reaching_fabric(robot, orientation=orientation, obstacles=False).double()
+        given = inputs if orientation else {"goal": inputs["goal"]}
+        with torch.no_grad():
+            qs, _ = tf.rollout(fabric, q0, qd0, SAFE_DT, 200, **given)
+        end = robot.chain.link_transforms(qs[:, -1], [robot.end_link])[0, 0]
+        errors[orientation] = (float((end[:3, 3] - pose[:3, 3]).norm()), rotation_error(end[:3, :3], pose[:3, :3]))
+    print(f"UR5-like: (position m, rotation rad) with orientation {errors[True]}, without {errors[False]}")
+    assert errors[True][0] < 5e-3 and errors[True][1] < 0.02
+    assert errors[False][0] < 5e-3 and errors[False][1] > 0.5
+
+
+def test_reaching_fabric_needs_spheres_or_says_how_to_fit_them():
+    robot = load_urdf(files("torchfabrics.robots") / "assets" / "ur5_like.urdf", end_link="tcp")
+    with pytest.raises(ValueError, match="fit_collision_spheres"):
+        reaching_fabric(robot)
+    fabric = reaching_fabric(robot, obstacles=False, self_collision=False)
+    assert fabric.inputs == ("goal",)
+
+
 def test_bad_constants_raise_naming_the_field():
     for build, message in [
         (lambda: PointMassFabric(limit=0.0), "limit"),
         (lambda: PointMassFabric(speed=-1.0), "speed"),
         (lambda: PlanarArmFabric(points_per_link=0), "points_per_link"),
         (lambda: PandaFabric(barrier_lam=float("nan")), "barrier_lam"),
+        (lambda: ReachingFabric(orientation_length=0.0), "orientation_length"),
+        (lambda: ReachingFabric().scaled(-1.0), "scale"),
         (lambda: planar_arm_fabric(PlanarArm((1.0, 1.0))), "ready"),
     ]:
         with pytest.raises(ValueError, match=message):

@@ -1,5 +1,7 @@
-"""Every Python block of the README runs as printed, in order, in one namespace (as a reader pastes them); the
-15-line fabric reaches its goals outside the disc and the layer block's gradient reaches the network."""
+"""Every Python block of the README runs as printed, in order, in one namespace (as a reader pastes them), in a
+temporary folder (what they write stays there); the 15-line fabric reaches its goals outside the disc, the "Your
+robot" block's arm reaches its target clear of the ball and trains without a collision, and the layer block's
+gradient reaches the network."""
 
 import re
 from pathlib import Path
@@ -13,14 +15,28 @@ def python_blocks() -> list[str]:
     return re.findall(r"```python\n(.*?)```", README.read_text(), re.S)
 
 
-def test_every_readme_python_block_runs_and_does_what_it_says():
+def section_block(title: str) -> str:
+    """The Python block under heading ``title`` (after at most one one-line paragraph)."""
+    return re.search(rf"## {title}\n\n(?:[^\n]+\n\n)?```python\n(.*?)```", README.read_text(), re.S).group(1)
+
+
+def test_every_readme_python_block_runs_and_does_what_it_says(tmp_path, monkeypatch):
     blocks = python_blocks()
-    fabric_block = re.search(r"## A fabric in 15 lines\n\n```python\n(.*?)```", README.read_text(), re.S).group(1)
-    assert len(blocks) >= 3 and blocks[0] == fabric_block and len(fabric_block.strip().splitlines()) <= 20
+    fabric_block, robot_block = section_block("A fabric in 15 lines"), section_block("Your robot")
+    assert len(blocks) >= 4 and blocks[0] == fabric_block and len(fabric_block.strip().splitlines()) <= 20
+    assert robot_block in blocks and len(robot_block.strip().splitlines()) < 20
+    monkeypatch.chdir(tmp_path)
     scope: dict = {}
     torch.manual_seed(0)
     for block in blocks:
         exec(compile(block, str(README), "exec"), scope)
+    robot, path, target, ball = scope["robot"], scope["path"], scope["target"], scope["ball"]
+    assert float((robot.end_effector()(path[0, -1:]) - target).norm()) < 1e-3  # measured 5e-6 m
+    centers = robot.collision_points()(path[0]).view(path.shape[1], -1, 3)  # (T, S, 3)
+    gaps = (centers - ball.centers[0]).norm(dim=-1) - robot.sphere_radii.float() - ball.radii[0]
+    assert float(gaps.min()) > 0  # measured 0.017 m
+    metrics = scope["summary"]["metrics"]
+    assert metrics["collision"] == metrics["violation"] == 0 and (tmp_path / "your_robot.png").stat().st_size > 0
     net, qs = scope["net"], scope["qs"]
     assert qs.shape == (2, 51, 2) and float((qs.norm(dim=-1) - 1).min()) > 0  # the layer's rollout stays outside
     assert net.weight.grad is not None and bool(torch.isfinite(net.weight.grad).all())

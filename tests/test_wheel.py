@@ -1,7 +1,7 @@
 """The built wheel is complete: it holds every source file, config and robot asset (and nothing else), and,
 installed (not editable) into a fresh venv and run from a directory outside the repository, it imports from that
-venv, loads a shipped config by name and the Panda's assets, and its CLI runs. ``-s`` prints the wheel's file
-summary and the timings."""
+venv, loads a shipped config by name and the Panda's and the UR5-like arm's assets, and its CLI runs. ``-s`` prints
+the wheel's file summary and the timings."""
 
 import importlib.util
 import os
@@ -31,13 +31,15 @@ import sys
 import numpy as np
 from importlib.resources import files
 import torchfabrics
-from torchfabrics.robots import load_panda
+from torchfabrics.robots import load_panda, load_ur5_like
 from torchfabrics.train.config import CONFIG_DIR, load_config
 
 site = sys.argv[1]
 config = load_config("planar_arm_ppo", ["seed=1"])
 assert (config.name, config.seed, config.env) == ("planar_arm_ppo", 1, "torchfabrics/PlanarArm-v0"), config
 panda = load_panda()
+ur5 = load_ur5_like()  # the second robot's URDF and fitted spheres, for torchfabrics/Reach-v0 and its config
+assert len(ur5.spheres.links) == 24 and load_config("ur5_reach_ppo").env == "torchfabrics/Reach-v0"
 surface = np.load(files("torchfabrics.robots") / "assets" / "panda_surface.npz")
 modules = {n: getattr(m, "__file__", None) for n, m in sys.modules.items() if n.split(".")[0] == "torchfabrics"}
 outside = {n: f for n, f in modules.items() if f is not None and not f.startswith(site)}

@@ -2,7 +2,8 @@
 
     point_mass_fabric()                      # Sec. 10.3: a point in [-4, 4]^2 among circles; inputs goal, obstacles
     planar_arm_fabric(PlanarArm(...))        # PlanarArm-v0's: links vs circles, a floor, posture; goal, obstacles
-    panda_fabric(load_panda())               # the Panda reaching fabric: link spheres vs spheres; goal, obstacles
+    reaching_fabric(robot)                   # any robot with spheres: link spheres vs spheres; goal, obstacles
+    panda_fabric(load_panda())               # reaching_fabric with the Panda's constants (scale 1)
 
 ``goal`` is the attractor's target (B, d) and ``obstacles`` a ``components.Spheres`` (centers (B, K, d)). The envs
 build their fabrics here from their configs' same-named fields; examples, benchmarks and tests call these too.
@@ -10,10 +11,12 @@ build their fabrics here from their configs' same-named fields; examples, benchm
 
 from __future__ import annotations
 
+import dataclasses
 from dataclasses import dataclass
 
 from .checks import check_int, check_numbers, check_positive
 from .components import (
+    AxesOffset,
     BarrierLeaf,
     BarrierPotential,
     BaseInertia,
@@ -82,9 +85,13 @@ class PlanarArmFabric:
         check_int(self.points_per_link, "points_per_link", 1)
 
 
+REFERENCE_REACH = 0.762  # m: the Panda's reach (``Robot.reach``), the size ``ReachingFabric``'s lengths are for
+
+
 @dataclass(frozen=True)
-class PandaFabric:
-    """The Panda reaching fabric's constants (m, s, rad).
+class ReachingFabric:
+    """The reaching fabric's constants (m, s, rad) for a robot of the Panda's size (``REFERENCE_REACH``);
+    ``reaching_fabric`` scales the lengths to the robot (``scale``). Defaults: the Panda's.
 
     ``barrier_lam`` weighs the sphere and self-collision distances, x in units of the summed radii (~0.13 m): the
     paper's lam = 0.25 (obstacles of radius 1) would be ~1 / 0.13^2 = 60x heavier here in metres.
@@ -92,19 +99,47 @@ class PandaFabric:
 
     base_inertia: float = 0.1
     posture_weight: float = 0.2  # lam of eq. 163, toward the robot's ready pose
-    attractor_gain: float = 5.0  # k of eq. 124
+    attractor_gain: float = 5.0  # k of eq. 124 (m/s^2)
+    attractor_sharpness: float = 10.0  # a of eq. 124 (1/m)
+    attractor_near_weight: float = 2.0  # m_hi of eq. 125 (at the goal)
+    attractor_far_weight: float = 0.3  # m_lo of eq. 125 (far from it)
+    attractor_weight_rate: float = 0.75  # a_m of eq. 125 (1/m)
+    orientation_gain: float = 10.0  # k of the orientation attractor (m/s^2), with ``orientation=True``
+    orientation_length: float = 0.1  # m: its points' distance from the TCP along the TCP's x and y axes
     barrier_lam: float = 0.01
     damping_minimum: float = 0.01  # eq. 118's B_underbar
     damping_gain: float = 6.5
-    damping_rate: float = 5.0
-    damping_radius: float = 0.15
+    damping_rate: float = 5.0  # 1/m
+    damping_radius: float = 0.15  # m
     speed: float = 1.5  # joint-space speed control (rad/s)
     rest_barrier: float = 0.0  # a1 of ``rest_barriers`` on limits, obstacles and self-collision pairs
 
     def __post_init__(self) -> None:
-        positive = ("base_inertia", "posture_weight", "attractor_gain", "barrier_lam", "damping_minimum")
-        _check(self, (*positive, "damping_rate", "speed"))
-        _check(self, ("damping_gain", "damping_radius", "rest_barrier"), allow_zero=True)
+        positive = ("base_inertia", "posture_weight", "attractor_gain", "attractor_sharpness", "attractor_near_weight")
+        positive += ("attractor_weight_rate", "orientation_gain", "orientation_length", "barrier_lam")
+        _check(self, (*positive, "damping_minimum", "damping_rate", "speed"))
+        _check(self, ("attractor_far_weight", "damping_gain", "damping_radius", "rest_barrier"), allow_zero=True)
+
+    def scaled(self, scale: float) -> ReachingFabric:
+        """The constants for a robot ``scale`` times the reference size: lengths x scale, rates / scale, the
+        attractor's gains x scale and task-space weights / scale^2, so that the geometrically similar robot in the
+        scaled scene moves exactly as the reference one (the same joint trajectories; the same safe dt)."""
+        s = check_positive(scale, "scale")
+        return dataclasses.replace(
+            self,
+            attractor_gain=self.attractor_gain * s,
+            attractor_sharpness=self.attractor_sharpness / s,
+            attractor_near_weight=self.attractor_near_weight / s**2,
+            attractor_far_weight=self.attractor_far_weight / s**2,
+            attractor_weight_rate=self.attractor_weight_rate / s,
+            orientation_gain=self.orientation_gain * s,
+            orientation_length=self.orientation_length * s,
+            damping_rate=self.damping_rate / s,
+            damping_radius=self.damping_radius * s,
+        )
+
+
+PandaFabric = ReachingFabric  # the Panda's constants: ReachingFabric's defaults (at scale 1)
 
 
 def point_mass_fabric(config: PointMassFabric = PointMassFabric(), gain_input: str | None = None) -> Fabric:
@@ -154,37 +189,83 @@ def planar_arm_fabric(
     return Fabric(leaves, forcing, _damping(c, goal), SpeedControl(speed=c.speed))
 
 
+SAFE_DT = 0.05  # s: a reaching fabric's step, at any size (see reaching_fabric)
+
+
+def size_scale(robot: Robot) -> float:
+    """``robot.reach / REFERENCE_REACH`` rounded to 0.01 (the Panda's: 1.0)."""
+    return round(robot.reach / REFERENCE_REACH, 2)
+
+
+def reaching_fabric(
+    robot: Robot,
+    config: ReachingFabric = ReachingFabric(),
+    *,
+    scale: float | None = None,
+    obstacles: bool = True,
+    self_collision: bool = True,
+    orientation: bool = False,
+    points: TaskMap | None = None,
+    end_effector: TaskMap | None = None,
+) -> Fabric:
+    """A reaching fabric for any ``Robot`` with collision spheres: base inertia, barriers on its finite joint-limit
+    margins (continuous joints have none), the posture term toward ``robot.ready`` (eq. 161-163), an attractor on
+    the TCP (eq. 123-125), its link spheres against the input spheres as one barrier group, a self-collision
+    barrier on its sphere pairs, damping switched by the goal distance and joint-space speed control.
+
+    Inputs: ``goal`` (B, 3), the TCP's target (m, in the base frame); ``obstacles``, a ``components.Spheres``
+    (centers (B, K, 3), radii (B, K), optional mask); with ``orientation=True`` also ``orientation`` (B, 3, 3), the
+    TCP's target rotation (an attractor on points ``orientation_length`` along its x and y axes, ``AxesOffset``).
+    ``obstacles=False`` / ``self_collision=False`` leave that group out (and the ``obstacles`` input).
+
+    ``config``'s lengths are for a robot of the Panda's size; ``scale`` (default ``size_scale(robot)``, 1.0 for the
+    Panda) sizes them to this one (``ReachingFabric.scaled``), so one ``SAFE_DT`` serves every robot: any dt keeps
+    the guarantee (the safe steps split where they must), and at dt = ``SAFE_DT`` they split few (measured under the
+    guarantee harness's actions: 1.005 and 1.002 integration steps per step on the Panda and the UR5-like arm with
+    semi-implicit Euler, 1.000 with rk4; explicit Euler 1.4-1.5). The maps default to ``robot.collision_points()``
+    (shared by both sphere groups) and ``robot.end_effector()``; pass them to share them with a caller that
+    measures the same points.
+    """
+    if (obstacles or self_collision) and robot.spheres is None:
+        raise ValueError(
+            f"robot {robot.name!r} has no collision spheres: robot.with_spheres(fit_collision_spheres(robot)), or "
+            "obstacles=False and self_collision=False"
+        )
+    c = config.scaled(size_scale(robot) if scale is None else scale)
+    weights = {"a": c.attractor_sharpness, "m_hi": c.attractor_near_weight, "m_lo": c.attractor_far_weight}
+    weights["a_m"] = c.attractor_weight_rate
+    goal = GoalOffset() @ (robot.end_effector() if end_effector is None else end_effector)
+    leaf, forcing = attractor(goal, k=c.attractor_gain, **weights)
+    limits = JointLimits(robot.lower, robot.upper, skip_infinite=True)
+    posture = RedundancyResolution(robot.ready, lam=c.posture_weight)
+    leaves, forces, barriers = [BaseInertia(scale=c.base_inertia), limits, posture, leaf], [forcing], [limits]
+    if orientation:
+        axes = [[0.0, 0.0, 0.0], [c.orientation_length, 0.0, 0.0], [0.0, c.orientation_length, 0.0]]
+        turn = AxesOffset(c.orientation_length) @ robot.points([robot.end_link] * 3, axes)
+        turn_leaf, turn_forcing = attractor(turn, k=c.orientation_gain, **weights)
+        leaves, forces = [*leaves, turn_leaf], [*forces, turn_forcing]
+    points = robot.collision_points() if points is None and robot.spheres is not None else points
+    if obstacles:
+        barriers.append(SphereObstacles(points, dim=3, radii=robot.sphere_radii, lam=c.barrier_lam))
+    if self_collision and len(robot.self_collision_pairs):
+        pairs = robot.self_collision_pairs
+        barriers.append(SelfCollision(points, robot.sphere_radii, pairs, lam=c.barrier_lam))
+    forces += rest_barriers(barriers, c.rest_barrier)
+    return Fabric([*leaves, *barriers[1:]], forces, _damping(c, goal), SpeedControl(speed=c.speed))
+
+
 def panda_fabric(
     robot: Robot,
-    config: PandaFabric = PandaFabric(),
+    config: ReachingFabric = ReachingFabric(),
     obstacles: bool = True,
     self_collision: bool = True,
     points: TaskMap | None = None,
     end_effector: TaskMap | None = None,
 ) -> Fabric:
-    """Base inertia, the 14 joint-limit margins as one barrier group, the posture term toward ``robot.ready``
-    (eq. 161-163), an attractor on the TCP (eq. 123-125), the link spheres against the input spheres as one barrier
-    group, a self-collision barrier on the robot's sphere pairs, damping switched by the goal distance and speed
-    control. ``obstacles=False`` / ``self_collision=False`` leave that group out (and the ``obstacles`` input).
-
-    The maps default to ``robot.collision_points()`` (shared by both sphere groups) and ``robot.end_effector()``;
-    pass them to share them with a caller that measures the same points.
-    """
-    c = config
-    points = robot.collision_points() if points is None else points
-    goal = GoalOffset() @ (robot.end_effector() if end_effector is None else end_effector)
-    leaf, forcing = attractor(goal, k=c.attractor_gain)
-    limits = JointLimits(robot.lower, robot.upper)
-    posture = RedundancyResolution(robot.ready, lam=c.posture_weight)
-    barriers = [limits]
-    if obstacles:
-        barriers.append(SphereObstacles(points, dim=3, radii=robot.sphere_radii, lam=c.barrier_lam))
-    if self_collision:
-        pairs = robot.self_collision_pairs
-        barriers.append(SelfCollision(points, robot.sphere_radii, pairs, lam=c.barrier_lam))
-    leaves = [BaseInertia(scale=c.base_inertia), limits, posture, leaf, *barriers[1:]]
-    forcing = [forcing, *rest_barriers(barriers, c.rest_barrier)]
-    return Fabric(leaves, forcing, _damping(c, goal), SpeedControl(speed=c.speed))
+    """The Panda's reaching fabric: ``reaching_fabric`` at scale 1 (``config`` as given), with its 14 joint-limit
+    margins, 32 link spheres and 180 self-collision pairs (``load_panda``)."""
+    options = {"obstacles": obstacles, "self_collision": self_collision, "points": points}
+    return reaching_fabric(robot, config, scale=1.0, end_effector=end_effector, **options)
 
 
 def rest_barriers(leaves: list[BarrierLeaf], a1: float) -> list[Forcing]:

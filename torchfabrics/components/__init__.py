@@ -3,6 +3,7 @@
 from .attractor import (
     AttractorGeometry,
     AttractorPotential,
+    AxesOffset,
     GoalOffset,
     RBFWeight,
     SwitchWeight,
@@ -24,6 +25,7 @@ from .vortex import VortexGeometry, VortexSwitch, VortexWeight, Vortices
 __all__ = [
     "AttractorGeometry",
     "AttractorPotential",
+    "AxesOffset",
     "BarrierEnergy",
     "BarrierLeaf",
     "BarrierPotential",

@@ -1,5 +1,6 @@
-"""Goal reaching: the goal offset task space, the acceleration-based attractor potential and its
-priority metric (Sec. 9.3, eq. 123-125), and the attractor geometry (eq. 153-156)."""
+"""Goal reaching: the goal offset task spaces (a position; a frame's axes, for an orientation goal), the
+acceleration-based attractor potential and its priority metric (Sec. 9.3, eq. 123-125), and the attractor geometry
+(eq. 153-156)."""
 
 from __future__ import annotations
 
@@ -11,7 +12,7 @@ from ..checks import check_positive, check_tensor
 from ..energy import Isotropic
 from ..fabric import Forcing, Leaf
 from ..geometry import PotentialGeometry
-from ..jacobian import IdentityJacobian, Linearization
+from ..jacobian import ConstantJacobian, IdentityJacobian, Linearization
 from ..maps import Context, TaskMap
 from ..ops import norm, sq_norm, tanh_switch
 from ..potential import Potential
@@ -41,6 +42,36 @@ class GoalOffset(TaskMap):
         """J = I: the goal offset adds no tree edge."""
         x = self(ctx.q, **ctx.inputs_of(self))
         return Linearization(x, ctx.qd, torch.zeros_like(x), IdentityJacobian(x))
+
+
+class AxesOffset(TaskMap):
+    """An orientation goal offset: x = [y_1 - y_0 - l R e_1, y_2 - y_0 - l R e_2] (B, 6) for y = (y_0, y_1, y_2)
+    (B, 9), a frame's origin and its points ``length`` l along its x and y axes, and the input ``orientation`` R
+    (B, 3, 3), the goal rotation (columns: the goal's axes). x = 0 exactly when the frame's axes are R's; for a
+    rotation error of angle t, |x| is about l t. Compose with the three points' map (``Robot.points``)."""
+
+    inputs = ("orientation",)
+
+    def __init__(self, length: float):
+        super().__init__()
+        self.length = check_positive(length, "length")
+        eye = torch.eye(3, dtype=torch.float64)
+        S = torch.cat([torch.cat([-eye, eye, 0 * eye], 1), torch.cat([-eye, 0 * eye, eye], 1)])  # (6, 9)
+        self.register_buffer("S", S)
+        self.register_buffer("outer", (S[:, :, None] * S[:, None, :]).flatten(1))  # (6, 81)
+
+    def forward(self, y: Tensor, orientation: Tensor) -> Tensor:
+        """x (B, 6)."""
+        check_tensor(y, "y", ("B", 9), finite=False)
+        R = check_tensor(orientation, "orientation", (y.shape[0], 3, 3), like=y)
+        return y @ self.S.to(y).T - self.length * torch.cat([R[:, :, 0], R[:, :, 1]], -1)
+
+    def linearize(self, ctx: Context) -> Linearization:
+        """The constant J = S (6, 9): no curvature."""
+        x = self(ctx.q, **ctx.inputs_of(self))
+        S = self.S.to(ctx.q)
+        J = ConstantJacobian(S, self.outer.to(ctx.q), ctx.q.shape[0])
+        return Linearization(x, ctx.qd @ S.T, torch.zeros_like(x), J)
 
 
 class RBFWeight(Potential):

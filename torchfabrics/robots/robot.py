@@ -123,6 +123,14 @@ class Robot:
     def joint_names(self) -> tuple[str, ...]:
         return self.chain.joint_names
 
+    @property
+    def reach(self) -> float:
+        """The robot's size (m): the largest distance from the base of its joint origins and its end link at the
+        ``ready`` pose (the Panda's: 0.762)."""
+        q = self.ready[None]
+        points = torch.cat([self.chain.frames(q)[0, :, :3, 3], self.end_effector()(q).view(1, 3)])
+        return float(points.norm(dim=-1).max())
+
     def points(self, links: Sequence[str], offsets) -> LinkPoints:
         """Points at ``offsets`` (P, 3) in the frames of ``links``: x (B, 3P)."""
         return self.chain.points(links, offsets)

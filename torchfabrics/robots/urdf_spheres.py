@@ -1,8 +1,8 @@
 """Fit collision spheres to a URDF's link geometry from a shell and write them as a spheres YAML.
 
 ``python -m torchfabrics.robots.urdf_spheres ROBOT.urdf --end-link LINK [--package-dir NAME=FOLDER ...]
-[--margin M] --out spheres.yaml`` (see ``torchfabrics.robots.collision``); prints the sphere counts per link, the
-fit time, the self-collision pairs and the coverage of fresh surface samples. Load the result with
+[--ready Q1 Q2 ...] [--margin M] --out spheres.yaml`` (see ``torchfabrics.robots.collision``); prints the sphere
+counts per link, the fit time, the self-collision pairs and the coverage of fresh surface samples. Load the result with
 ``load_urdf(ROBOT.urdf, end_link=LINK, spheres="spheres.yaml")``.
 """
 
@@ -25,20 +25,23 @@ def main(argv=None) -> None:
     parser.add_argument("--root-link", default=None)
     parser.add_argument("--package-dir", action="append", default=[], metavar="NAME=FOLDER",
                         help="folder of a package:// package (repeatable)")  # fmt: skip
+    parser.add_argument("--ready", type=float, nargs="+", help="the ready pose (rad; default: mid-limits), where "
+                        "the self-collision pairs must not touch")  # fmt: skip
     parser.add_argument("--margin", type=float, default=MARGIN)
     parser.add_argument("--samples", type=int, default=SAMPLES)
     parser.add_argument("--out", type=Path, required=True, help="the spheres YAML to write")
     args = parser.parse_args(argv)
     dirs = dict(item.split("=", 1) for item in args.package_dir)
     torch.set_num_threads(1)
-    robot = load_urdf(args.urdf, args.end_link, args.root_link, package_dirs=dirs)
+    robot = load_urdf(args.urdf, args.end_link, args.root_link, ready=args.ready, package_dirs=dirs)
     start = time.perf_counter()
     collision = fit_collision_spheres(robot, margin=args.margin, samples=args.samples)
     seconds = time.perf_counter() - start
     per_link, pairs = link_spheres(collision)
     header = (
         f"Collision spheres of {args.urdf.name} (end link {robot.end_link}), fitted to its link geometry by\n"
-        f"`python -m torchfabrics.robots.urdf_spheres` (margin {args.margin} m, {args.samples} samples per link)."
+        f"`python -m torchfabrics.robots.urdf_spheres` (margin {args.margin} m, {args.samples} samples per link;\n"
+        f"self-collision pairs apart at the ready pose {[round(v, 4) for v in robot.ready.tolist()]})."
     )
     args.out.write_text(spheres_text(collision, header))
     outside, worst = coverage(robot, collision)

@@ -1,0 +1,239 @@
+"""torchfabrics/Reach-v0: any robot from its URDF reaching among sphere obstacles (incl. a sphere-wall trap)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+from types import SimpleNamespace
+
+import torch
+from torch import Tensor
+
+from torchfabrics import checks
+from torchfabrics.robots import Robot, load_robot
+
+from .base import FabricEnv, FabricVectorEnv
+from .rng import Draws
+from .robot_reach import RobotBody, RobotReachConfig, RobotReachTask
+from .scene import centered, fit_circles, span
+from .state import Scene
+
+ROWS, COLUMNS = 3, 2  # the trap wall's spheres in the vertical plane across the segment from the start's TCP
+WALL = ROWS * COLUMNS  # obstacle slots 0..5
+EXTRA = 2  # random spheres (slots 6..7)
+CANDIDATES = 4  # configurations drawn per start and per goal (the first that fits is taken)
+
+
+@dataclass(frozen=True)
+class ReachConfig(RobotReachConfig):
+    """Reach-v0 constants: the robot, ``RobotReachConfig``'s (m, s, rad) and the scene's, whose lengths (marked R)
+    are in units of the robot's reach (``Robot.reach``: the Panda's is 0.762 m)."""
+
+    urdf: str = "ur5_like"  # a URDF file, or the name of a shipped robot (torchfabrics.robots.SHIPPED)
+    end_link: str = ""  # the TCP's link ("": the URDF's only leaf link)
+    root_link: str = ""  # the base link ("": the URDF's root)
+    package_dirs: tuple[str, ...] = ()  # "NAME=FOLDER" for package:// mesh file names
+    spheres: str = ""  # a collision-spheres YAML ("": a shipped robot's; else fitted at the first make in a process)
+    ready: tuple[float, ...] = ()  # the posture term's pose and the scenes' center (rad; (): the robot's)
+    start_noise: float = 0.3  # rad: the start is ready + uniform noise in [-0.3, 0.3] per joint
+    goal_noise: float = 1.0  # rad: the goal is the TCP at ready + uniform noise in [-1, 1] per joint
+    trap_distance: float = 0.6  # R: a trap's goal lies at least this far from the start's TCP (if a draw does)
+    wall_radius: float = 0.15  # R
+    wall_spacing: float = 0.25  # R: between neighbouring wall sphere centers (holes narrower than a link sphere)
+    wall_position: tuple[float, float] = (0.35, 0.5)  # the wall's center along the segment from the start's TCP
+    extra_radius: tuple[float, float] = (0.06, 0.15)  # R
+    clearance: float = 0.02  # R: the start's clearance from the obstacles and from itself
+    gap: float = 0.2  # R: random spheres keep this from each other and from the wall
+
+    def __post_init__(self) -> None:
+        super().__post_init__()
+        self.check_fields(
+            positive=("wall_radius", "wall_spacing", "clearance"),
+            non_negative=("start_noise", "goal_noise", "trap_distance", "gap"),
+            ranges=("wall_position",),
+            positive_ranges=("extra_radius",),
+        )
+        for name in ("urdf", "end_link", "root_link", "spheres"):
+            if not isinstance(getattr(self, name), str):
+                raise TypeError(f"{name} must be a str; got {getattr(self, name)!r}")
+        if not self.urdf:
+            raise ValueError("urdf must name a URDF file or a shipped robot")
+        if any(not isinstance(item, str) or "=" not in item for item in self.package_dirs):
+            raise ValueError(f"package_dirs must hold 'NAME=FOLDER' strings; got {self.package_dirs!r}")
+        if self.ready:
+            checks.check_numbers(self.ready, "ready")
+
+
+def chain_extent(robot: Robot) -> float:
+    """The largest distance (m) from the base of any joint origin or the TCP in any configuration (prismatic joints:
+    within finite limits): the sum of the distances between consecutive ones, each the largest at ready or at its
+    joint's limits (it depends on that joint only: constant for a revolute joint, convex for a prismatic one)."""
+    ends = [torch.where(torch.isfinite(limit), limit, robot.ready) for limit in (robot.lower, robot.upper)]
+    q = torch.stack([robot.ready, *ends])  # (3, n)
+    points = torch.cat([robot.chain.frames(q)[:, :, :3, 3], robot.end_effector()(q).view(3, 1, 3)], 1)
+    return float((points[:, 1:] - points[:, :-1]).norm(dim=-1).amax(0).sum())
+
+
+def unit(v: Tensor) -> Tensor:
+    """v (..., 3) over its length (zero vectors stay zero)."""
+    return v / torch.linalg.vector_norm(v, dim=-1, keepdim=True).clamp_min(1e-12)
+
+
+class ReachTask(RobotReachTask):
+    """Any robot's reaching fabric task (see ``ReachEnv``)."""
+
+    config_class = ReachConfig
+    num_obstacles = WALL + EXTRA
+
+    def load_robot(self) -> Robot:
+        c = self.config
+        dirs = dict(item.split("=", 1) for item in c.package_dirs) or None
+        names = (c.end_link, c.root_link, c.spheres)
+        return load_robot(c.urdf, *(name or None for name in names), ready=c.ready or None, package_dirs=dirs)
+
+    def workspace(self, robot: Robot) -> tuple[Tensor, Tensor, float]:
+        """A cube about the base that holds every configuration's TCP (``chain_extent``)."""
+        c, extent = self.config, chain_extent(robot)
+        lo = torch.full((3,), -extent, dtype=torch.float64)
+        return lo, -lo, robot.reach * max(c.wall_radius, c.extra_radius[1])
+
+    def setup(self) -> RobotBody:
+        body = super().setup()
+        n = body.robot.n
+        self.draws = Draws(trap=(), start=(CANDIDATES, n), goal=(CANDIDATES, n), wall=(), extra=(EXTRA, 5))
+        return body
+
+    def candidates(self, u: Tensor, noise: float) -> Tensor:
+        """Configurations (B, C, n): ready + noise (2 u - 1) for u (B, C, n), kept 1 % of the range inside finite
+        limits."""
+        lower, upper = self.lower, self.upper
+        inset = torch.where(torch.isfinite(upper - lower), 0.01 * (upper - lower), 0.0)
+        q = self.ready + noise * (2 * u - 1)
+        return torch.maximum(torch.minimum(q, upper - inset), lower + inset)
+
+    def self_clear(self, q: Tensor) -> Tensor:
+        """(...) bool: configurations q (..., n) whose self-collision pairs keep ``clearance`` R apart."""
+        flat = q.reshape(-1, self.n)
+        if not len(self.body.pairs):
+            return torch.ones(q.shape[:-1], dtype=torch.bool, device=q.device)
+        gap = self.self_gap(self.body_points(flat)).amin(-1)
+        return (gap >= self.config.clearance * self.reach).view(q.shape[:-1])
+
+    def wall(self, ee: Tensor, goal: Tensor, u: Tensor) -> Tensor:
+        """The trap wall's sphere centers (B, WALL, 3): ROWS x COLUMNS spheres in the vertical plane across the
+        segment from ``ee`` (B, 3) to ``goal`` (B, 3) (rows along the plane's vertical, slots 0..COLUMNS-1: the
+        middle row), centered ``wall_position`` (``u`` (B,)) along it."""
+        c, d = self.config, unit(goal - ee)
+        up = torch.zeros_like(d)
+        up[:, 2] = 1.0
+        across = torch.linalg.cross(d, up)
+        across = unit(torch.where(torch.linalg.vector_norm(across, dim=-1, keepdim=True) > 0.1, across, up.roll(1, -1)))
+        rise = torch.linalg.cross(across, d)  # (B, 3): the plane's vertical direction
+        spacing = c.wall_spacing * self.reach
+        rows = centered(ROWS, spacing, d)
+        rows = rows[torch.argsort(rows.abs(), stable=True)].repeat_interleave(COLUMNS)  # (WALL,): the middle first
+        columns = centered(COLUMNS, spacing, d).repeat(ROWS)
+        center = ee + span(u[:, None], *c.wall_position) * (goal - ee)  # (B, 3)
+        return center[:, None] + columns[:, None] * across[:, None] + rows[:, None] * rise[:, None]
+
+    def sample(self, u) -> tuple[Tensor, Scene]:
+        c, R, B = self.config, self.reach, u.trap.shape[0]
+        dtype, device, rows = u.trap.dtype, u.trap.device, torch.arange(u.trap.shape[0], device=u.trap.device)
+        trap = u.trap < c.trap_fraction  # (B,)
+        # the start: the first candidate clear of itself, else ready
+        starts = self.candidates(u.start, c.start_noise)  # (B, C, n)
+        ok = self.self_clear(starts)
+        q = torch.where(ok.any(-1, keepdim=True), starts[rows, ok.to(torch.int8).argmax(-1)], self.ready)
+        points, ee = self.kinematics(q)  # (B, S, 3), (B, 3)
+        margin, smallest = float(self.sphere_radii.max()) + c.clearance * R, R * c.extra_radius[0]
+        # the goal: the TCP of a candidate clear of itself (in a trap: far from the start's TCP, with room for the
+        # wall's center sphere between them)
+        configurations = self.candidates(u.goal, c.goal_noise)
+        tcp = self.end_effector(configurations.flatten(0, 1)).view(B, CANDIDATES, 3)
+        far = torch.linalg.vector_norm(tcp - ee[:, None], dim=-1) >= c.trap_distance * R  # (B, C)
+        middle = ee[:, None] + span(u.wall[:, None, None], *c.wall_position) * (tcp - ee[:, None])  # (B, C, 3)
+        roomy = torch.cdist(middle, points).amin(-1) - margin >= c.wall_radius * R  # (B, C)
+        score = 2 * self.self_clear(configurations).long() + (far & roomy & trap[:, None]).long()
+        goal = tcp[rows, score.argmax(-1)]  # (B, 3)
+        # the wall (trap scenes) and random spheres near the segment, shrunk to keep clear of the start and goal
+        e = u.extra  # (B, EXTRA, 5)
+        along = ee[:, None] + span(e[..., 0:1], 0.3, 0.7) * (goal - ee)[:, None]  # (B, EXTRA, 3)
+        centers = torch.cat([self.wall(ee, goal, u.wall), along + 0.2 * R * (2 * e[..., 1:4] - 1)], 1)  # (B, K, 3)
+        wall_radii = torch.full((B, WALL), c.wall_radius * R, dtype=dtype, device=device)
+        radii = torch.cat([wall_radii, R * span(e[..., 3], *c.extra_radius)], 1)
+        mask = torch.cat([trap[:, None].expand(B, WALL), e[..., 4] < 0.7], 1)
+        free = torch.cat([points, goal[:, None]], 1)  # (B, S + 1, 3)
+        near = torch.linalg.vector_norm(centers[:, :WALL, None] - free[:, None], dim=-1).amin(-1)  # (B, WALL)
+        radii[:, :WALL] = torch.minimum(radii[:, :WALL], near - margin)  # the wall's spheres may overlap
+        mask[:, :WALL] &= radii[:, :WALL] >= smallest
+        room = torch.full_like(radii, float("inf"))
+        fits = SimpleNamespace(free_margin=margin, gap=c.gap * R, extra_radius=(smallest,))
+        radii, mask = fit_circles(centers, radii, mask, WALL, free, room, fits)
+        return q, Scene(goal, centers, radii, mask)
+
+
+class ReachEnv(FabricEnv):
+    """## Description
+
+    Any serial robot from its URDF (default: the shipped UR5-like arm, ``torchfabrics.robots.load_ur5_like``)
+    driven by a fixed fabric, ``torchfabrics.presets.reaching_fabric`` scaled to the robot's reach: base inertia,
+    barriers on its finite joint-limit margins, a posture term toward ``ready``, an attractor on the TCP, barriers
+    between its collision spheres (a YAML, or fitted to its link geometry by ``fit_collision_spheres`` once per
+    process) and up to 8 obstacle spheres, a self-collision barrier on its sphere pairs, damping, speed control
+    and rest barriers. The agent only moves the attractor's target. Scenes are drawn around the ready pose, so
+    they suit any robot: in trap episodes (``trap_fraction`` = half) a wall of 3 x 2 spheres stands in the
+    vertical plane across the segment from the start's TCP to the goal (the UR5-like: greedy success ~27 % on
+    the traps whose wall keeps its middle row, ~66 % overall).
+
+    ## Action Space
+
+    ``Box(-1, 1, (3,), float32)``: target = clip(goal + 0.5 a, workspace) (m); a = 0 is the greedy policy.
+    ``action_mode="acceleration"``: ``Box(-1, 1, (n,))``, joint accelerations qdd = 5 a rad/s^2, no fabric.
+    Out-of-box actions are clipped and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise.
+
+    ## Observation Space
+
+    ``Box(-1, 1, (2 n + 9 + 8 * 5,), float32)`` (the UR5-like: 61): joint angles 2 (q - lower) / (upper - lower) - 1
+    (continuous joints: the angle wrapped to [-pi, pi) / pi), joint velocities tanh(qd / 1.5 rad/s), TCP, goal
+    and goal - TCP in the workspace cube (the base +- ``chain_extent``, which holds every TCP), then 8 sphere
+    slots (center, radius / the largest, active; 0 if empty).
+
+    ## Rewards
+
+    r = -|tcp - goal| / (the cube's diagonal) + 5 [success] - 5 [violation], in [-6, 5].
+
+    ## Starting State
+
+    At rest at ready + uniform noise in [-0.3, 0.3] rad per joint (the first of 4 draws whose self-collision
+    pairs keep 2 % of the reach apart, else ready). The goal is the TCP of ready + noise in [-1, 1] rad (the first
+    of 4 draws clear of itself; in a trap also 0.6 reaches from the start's TCP, with room for the wall between).
+    The wall (trap episodes, spheres of 0.15 reaches, 0.25 apart) stands 35-50 % along the segment; up to 2 random
+    spheres (0.06-0.15 reaches) near the segment; every sphere keeps clear of the start's link spheres (2 % of the
+    reach) and of the goal, else shrinks or goes.
+
+    ## Episode End
+
+    Termination: success (TCP within 0.05 m of the goal for 5 consecutive steps) or a violation (a link sphere
+    inside an obstacle, a self-collision pair touching, a joint limit crossed; only in acceleration mode).
+    Truncation: 100 steps (5 s). One step: 1 safe semi-implicit Euler step of dt = 0.05 s; ``info`` as
+    ``PandaReachEnv``'s.
+
+    ## Arguments
+
+    ``gymnasium.make("torchfabrics/Reach-v0", urdf="ur5_like", end_link="", action_mode="potential",
+    render_mode=None, dtype=torch.float32, device="cpu", **config)``: ``urdf`` a URDF file or a shipped robot's
+    name, ``end_link`` its TCP link; ``config`` overrides ``ReachConfig`` fields (``spheres``: a YAML of
+    ``python -m torchfabrics.robots.urdf_spheres``, so that no process fits them). ``reset(options=...)`` fixes
+    ``goal`` (3,), ``q`` (n,), ``centers`` (K', 3) with ``radii`` (K',).
+
+    ## Version History
+
+    * v0: initial version.
+    """
+
+    task_class = ReachTask
+
+
+class ReachVectorEnv(FabricVectorEnv):
+    """The native batched ``ReachEnv``: one batched fabric evaluation per substep for all sub-envs."""
+
+    task_class = ReachTask
