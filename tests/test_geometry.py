@@ -24,7 +24,9 @@ GEOMETRIES = {
     "generator eq. 122": tf.geometry.Generator(lambda x, xd: -(xd * xd).sum(-1, keepdim=True) * x),
     "potential eq. 110": tf.PotentialGeometry(tf.FunctionPotential(lambda x: torch.cos(x).sum(-1)), gain=0.7),
     "barrier eq. 132": tf.PotentialGeometry(BarrierPotential(), gain=0.25),
-    "lagrangian (Riemannian)": tf.geometry.LagrangianGeometry(tf.Riemannian(random_metric(2, torch.Generator().manual_seed(0)))),
+    "lagrangian (Riemannian)": tf.geometry.LagrangianGeometry(
+        tf.Riemannian(random_metric(2, torch.Generator().manual_seed(0)))
+    ),
     "lagrangian (Finsler, Thm. 5.8)": tf.geometry.LagrangianGeometry(randers(2, torch.Generator().manual_seed(1))),
     "attractor eq. 153": AttractorGeometry(GoalOffset()).geometry,
     "repulsion eq. 119": RepulsionGeometry((0.0, 0.0), 0.5),

@@ -11,7 +11,8 @@ keeps the potential finite, Def. 4.3); the fabric's constants learn through ``to
 Inputs are held fixed over a rollout; the layer keeps no state between calls.
 
 Cost of a rollout of T steps (measured in ``bench/bench_layer.py``): 4T fabric evaluations with "rk4" (the
-default), T with "semi_implicit" or "euler", a backward pass of ~2-3x the forward, and stored activations that grow linearly with T.
+default), T with "semi_implicit" or "euler", a backward pass of ~2-3x the forward, and stored activations that
+grow linearly with T.
 ``checkpoint_every=k`` stores only every k-th state and recomputes each block in the backward pass
 (about one extra forward pass). ``truncate_every=k`` detaches the state every k steps (truncated
 backprop through time): gradients reach back at most k steps, which bounds their growth over long
