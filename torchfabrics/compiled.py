@@ -2,16 +2,18 @@
 
 ``torchfabrics.compile(fabric)`` is a callable with the fabric's signature, ``(q, qd, return_info=False, **inputs)``.
 The compiled region is the whole fabric call without its value checks (each would break the graph); instead it
-returns one flag, ``ok``: qdd finite, every barrier distance > 0 (inside the limits, outside obstacles and
-self-collision), every gain input >= 0 and the root metric well conditioned. Where ``ok`` holds, that *is* the eager
-result (up to rounding); where it fails, the call runs eagerly, which raises the eager error (or, for a state that
-is merely unusual, returns the eager result). Shapes, dtypes and input names are checked before, as eagerly.
+returns one flag per row, ``ok``: the state, inputs and qdd finite, every barrier distance > 0 (inside the limits,
+outside obstacles and self-collision), every gain input >= 0 and the root metric well conditioned. Where ``ok``
+holds, that *is* the eager result (up to rounding); where it fails, the call runs eagerly, which raises the eager
+error (or, for a state that is merely unusual, returns the eager result). Shapes, dtypes and input names are
+checked before, as eagerly.
 
-Graphs: one for batch 1 (torch specialises sizes 0 and 1) and one with a dynamic batch for every B >= 2, per dtype
-and device; ``compiled.compiles`` counts them. Inductor's caches (on by default, in the system temp folder) make a
-second process compile faster.
+Graphs: one for batch 1 (torch specialises sizes 0 and 1) and one with a dynamic batch for every B >= 2, per kind of
+call (grad mode, device, each input's dtype and trailing shape); ``compiled.compiles`` counts them. Each has its own
+torch.compile cache entry, so its guards are skipped after the first compiled call. Inductor's caches (on by
+default, in the system temp folder) make a second process compile faster (bench/bench_compile.py).
 
-``export(fabric, path, example)`` writes an AOTInductor package (``.pt2``) that a control loop loads with
+``export(fabric, path, q, qd, **inputs)`` writes an AOTInductor package (``.pt2``) that a control loop loads with
 ``load_exported(path)`` (or ``torch._inductor.aoti_load_package``) and calls without Python fabric code or
 recompiling: ``(q, qd, *inputs) -> (qdd, ok)``, the inputs flattened in ``fabric.inputs`` order (a ``Spheres``
 as centers, radii, mask).
