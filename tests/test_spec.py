@@ -74,3 +74,24 @@ def test_solve_matches_inverse_for_vectors_and_matrices():
     rhs = torch.randn(5, 3, 2, generator=g, dtype=D)
     assert float((solve(spec.M, rhs) - torch.linalg.inv(spec.M) @ rhs).abs().max()) < TIGHT
     assert float((solve(spec.M, rhs[..., 0]) - mv(torch.linalg.inv(spec.M), rhs[..., 0])).abs().max()) < TIGHT
+
+
+def test_unrolled_cholesky_solve_matches_lu_and_is_not_finite_off_positive_definite():
+    """``cholesky_solve`` (the compiled fabrics' factorization of small metrics) equals LU on positive definite
+    metrics of every size it is used for, and gives non-finite values (the compiled edge check's signal to run
+    the eager LU path) for indefinite and singular ones."""
+    from torchfabrics.spec import UNROLLED, cholesky_solve
+
+    g = torch.Generator().manual_seed(5)
+    for n in range(1, UNROLLED + 1):
+        A = torch.randn(6, n, n, generator=g, dtype=D)
+        M = A @ A.mT + 0.1 * torch.eye(n, dtype=D)
+        rhs = torch.randn(6, n, 3, generator=g, dtype=D)
+        want = torch.linalg.solve(M, rhs)
+        assert float((cholesky_solve(M, rhs) - want).abs().max()) < 1e-9 * (1 + float(want.abs().max()))
+        if n > 1:
+            bad = M.clone()
+            bad[0] = -bad[0]  # negative definite
+            bad[1, :, 0] = bad[1, :, 1] = bad[1, 0, :] = bad[1, 1, :] = 1.0  # two equal rows: singular
+            finite = torch.isfinite(cholesky_solve(bad, rhs)).flatten(1).all(1)
+            assert finite.tolist() == [False, False, True, True, True, True]

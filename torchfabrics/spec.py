@@ -53,7 +53,7 @@ def solve(M: Tensor, rhs: Tensor) -> Tensor:
     if probe:
         scale, columns = _probes(M)
         b = torch.cat([b, columns], -1)
-    x, info = torch.linalg.solve_ex(M, b)
+    x, info = _solve_ex(M, b)
     if check:
         if probe:
             cond = _condition(scale, x[..., -2:])
@@ -62,6 +62,51 @@ def solve(M: Tensor, rhs: Tensor) -> Tensor:
             cond = condition_estimate(M)
         _raise_if_singular(M, rhs, x, info, cond)
     return x.squeeze(-1) if vec else x
+
+
+UNROLLED = 12  # inside torch.compile, metrics up to this size are factorized by ``cholesky_solve`` (unrolled)
+
+
+def _solve_ex(M: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
+    """``torch.linalg.solve_ex(M, b)``: (x (*, n, k), info (*,) int32, 0 where solved). Inside ``torch.compile`` a
+    small metric is factorized by ``cholesky_solve`` instead (one fused loop over the batch, no LAPACK call per
+    matrix); where M is not positive definite its x is not finite, and a compiled fabric's edge check sends that
+    row to the eager path (LU), which gives the eager result or error."""
+    if torch.compiler.is_compiling() and M.shape[-1] <= UNROLLED:
+        x = cholesky_solve(M, b)
+        return x, (~torch.isfinite(x).flatten(-2).all(-1)).to(torch.int32)
+    return torch.linalg.solve_ex(M, b)
+
+
+def cholesky_solve(M: Tensor, b: Tensor) -> Tensor:
+    """x = M^-1 b (*, n, k) for symmetric positive definite M (*, n, n) by a Cholesky factorization M = L L^T written
+    out entry by entry (O(n^3 / 3) elementwise ops on (*,) tensors: for small n, which torch.compile fuses into one
+    loop over the batch). Not finite where M is not positive definite (the square root of a negative pivot)."""
+    n = M.shape[-1]
+    L = [[M[..., i, j] for j in range(i + 1)] for i in range(n)]  # the lower triangle, overwritten by L
+    inv = []  # 1 / L_jj
+    for j in range(n):
+        for k in range(j):
+            L[j][j] = L[j][j] - L[j][k] * L[j][k]
+        inv.append(torch.rsqrt(L[j][j]))
+        L[j][j] = L[j][j] * inv[j]
+        for i in range(j + 1, n):
+            for k in range(j):
+                L[i][j] = L[i][j] - L[i][k] * L[j][k]
+            L[i][j] = L[i][j] * inv[j]
+    y = []  # L y = b, rows (*, k)
+    for i in range(n):
+        r = b[..., i, :]
+        for k in range(i):
+            r = r - L[i][k].unsqueeze(-1) * y[k]
+        y.append(r * inv[i].unsqueeze(-1))
+    x: list = [None] * n  # L^T x = y
+    for i in reversed(range(n)):
+        r = y[i]
+        for k in range(i + 1, n):
+            r = r - L[k][i].unsqueeze(-1) * x[k]
+        x[i] = r * inv[i].unsqueeze(-1)
+    return torch.stack(x, -2)
 
 
 @functools.lru_cache(maxsize=64)
@@ -104,7 +149,7 @@ def condition_estimate(M: Tensor) -> Tensor:
     exactly singular."""
     s, columns = _probes(M)
     with torch.no_grad():
-        y, info = torch.linalg.solve_ex(M.detach(), columns)
+        y, info = _solve_ex(M.detach(), columns)
         cond = _condition(s, y)
         return torch.where((info == 0) & torch.isfinite(cond), cond, torch.full_like(cond, float("inf")))
 
