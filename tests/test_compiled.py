@@ -59,6 +59,8 @@ def test_compiled_point_mass_equals_eager_at_every_batch_size_with_two_graphs(dt
         q, qd, inputs = point_mass_case(B, dtype)
         close(compiled(q, qd, **inputs), fabric(q, qd, **inputs), dtype)
     assert compiled.compiles == 2  # batch 1 and one dynamic graph for every B >= 2
+    assert compiled.fallbacks == 0  # every call after a graph's first took the compiled path
+    assert len(compiled.compile_seconds) == 2 and min(compiled.compile_seconds) > 0
 
 
 def test_compiled_planar_arm_returns_the_eager_info():
@@ -71,6 +73,7 @@ def test_compiled_planar_arm_returns_the_eager_info():
         close(qdd, want, torch.float64)
         for name in ("M", "h", "energy", "potential", "alpha_ex", "beta", "barriers"):
             close(getattr(info, name), getattr(want_info, name), torch.float64)
+    assert compiled.fallbacks == 0
 
 
 def test_a_failed_edge_check_raises_the_eager_error():
@@ -80,6 +83,7 @@ def test_a_failed_edge_check_raises_the_eager_error():
     gain = torch.ones(3, dtype=torch.float64)
     compiled(q, qd, gain=gain, **inputs)
     close(compiled(q, qd, gain=gain, **inputs), fabric(q, qd, gain=gain, **inputs), torch.float64)
+    assert compiled.fallbacks == 0
     outside = q.clone()
     outside[1, 0] = 4.5  # beyond the limit 4
     with pytest.raises(ValueError, match="outside the limits"):
@@ -94,6 +98,7 @@ def test_a_failed_edge_check_raises_the_eager_error():
         compiled(q, qd * float("nan"), gain=gain, **inputs)
     with pytest.raises(ValueError, match="missing input"):
         compiled(q, qd, **inputs)
+    assert compiled.fallbacks == 4  # the four value errors, each raised by the eager call (names: before the graph)
 
 
 def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path):
@@ -132,3 +137,34 @@ def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path):
         obstacles=Spheres(centers[:1], torch.full((1, 2), 0.08)),
     )
     close(got["qdd"], want, torch.float32)
+
+
+def test_an_indefinite_root_metric_takes_the_eager_path():
+    """Compiled fabrics factorize the root metric by Cholesky, which needs it positive definite; an invertible
+    indefinite one (which eager LU solves) fails the edge check and gives the eager result."""
+    negative = tf.Riemannian(lambda x: -1.5 * torch.eye(2, dtype=x.dtype).expand(x.shape[0], 2, 2))
+    fabric = tf.Fabric([tf.Leaf(tf.Identity(), tf.Euclidean(0.5)), tf.Leaf(tf.Identity(), negative)]).double()
+    compiled = tf.compile(fabric)
+    q, qd = torch.randn(3, 2, dtype=torch.float64), torch.randn(3, 2, dtype=torch.float64)
+    compiled(q, qd)  # the first call of a kind runs eagerly, then compiles
+    close(compiled(q, qd), fabric(q, qd), torch.float64)
+    assert compiled.fallbacks == 1
+
+
+def test_compiled_panda_equals_eager_in_float64():
+    """The reaching preset on the Panda (limits, 32 spheres against per-call obstacles, self-collision, TCP attractor,
+    posture, damping, speed control): one dynamic graph for every B >= 2, no eager fallback."""
+    robot = load_panda()
+    fabric = panda_fabric(robot, PandaFabric()).double()
+    compiled = tf.compile(fabric)
+    g = torch.Generator().manual_seed(1)
+    for B in (3, 3, 6):
+        q = robot.ready + 0.2 * (2 * torch.rand(B, 7, generator=g, dtype=torch.float64) - 1)
+        qd = 0.4 * torch.randn(B, 7, generator=g, dtype=torch.float64)
+        centers = torch.tensor([[[0.6, 0.35, 0.3], [0.1, -0.5, 0.6]]], dtype=torch.float64).expand(B, 2, 3)
+        inputs = {
+            "goal": torch.tensor([[0.45, 0.2, 0.4]], dtype=torch.float64),
+            "obstacles": Spheres(centers, torch.full((B, 2), 0.08, dtype=torch.float64)),
+        }
+        close(compiled(q, qd, **inputs), fabric(q, qd, **inputs), torch.float64)
+    assert (compiled.compiles, compiled.fallbacks) == (1, 0)

@@ -9,9 +9,11 @@ error (or, for a state that is merely unusual, returns the eager result). Shapes
 checked before, as eagerly.
 
 Graphs: one for batch 1 (torch specialises sizes 0 and 1) and one with a dynamic batch for every B >= 2, per kind of
-call (grad mode, device, each input's dtype and trailing shape); ``compiled.compiles`` counts them. Each has its own
-torch.compile cache entry, so its guards are skipped after the first compiled call. Inductor's caches (on by
-default, in the system temp folder) make a second process compile faster (bench/bench_compile.py).
+call (grad mode, device, each input's dtype and trailing shape); ``compiled.compiles`` counts them
+(``compiled.compile_seconds`` their compile times, also logged at INFO level; ``compiled.fallbacks`` the calls
+whose edge check failed and that ran eagerly). Each has its own torch.compile cache entry, so its guards are
+skipped after the first compiled call. Inductor's caches (on by default, in the system temp folder) make a second
+process compile faster (bench/bench_compile.py).
 
 ``export(fabric, path, q, qd, **inputs)`` writes an AOTInductor package (``.pt2``) that a control loop loads with
 ``load_exported(path)`` (or ``torch._inductor.aoti_load_package``) and calls without Python fabric code or
@@ -22,6 +24,8 @@ as centers, radii, mask).
 from __future__ import annotations
 
 import dataclasses
+import logging
+import time
 import types
 from pathlib import Path
 
@@ -33,6 +37,8 @@ from .fabric import Fabric, FabricInfo, broadcast_inputs
 from .spec import NEAR_SINGULAR, condition_estimate
 
 __all__ = ["CompiledFabric", "compile", "export", "load_exported"]
+
+_LOG = logging.getLogger(__name__)
 
 
 def _flatten(fabric: Fabric, inputs: dict) -> list[Tensor]:
@@ -103,7 +109,9 @@ class CompiledFabric:
         self.options = {"fullgraph": True, **options, "options": {"cpp_wrapper": True, **options.get("options", {})}}
         self._graphs: dict = {}  # key -> [flat module, compiled function, compiled once?]
         self._names = frozenset(fabric.inputs)
-        self.compiles = 0
+        self.compiles = 0  # graphs compiled (one per kind of call)
+        self.compile_seconds: list[float] = []  # each graph's first compiled call (compilation included)
+        self.fallbacks = 0  # compiled calls whose edge check failed and that ran eagerly
 
     def __call__(self, q: Tensor, qd: Tensor, return_info: bool = False, **inputs):
         """qdd (B, n) (and a ``FabricInfo`` with ``return_info``), as ``fabric(q, qd, **inputs)``."""
@@ -131,10 +139,18 @@ class CompiledFabric:
         if q.shape[0] > 1:
             for t in args:
                 torch._dynamo.mark_dynamic(t, 0)
+        start = None if graph[2] else time.perf_counter()
         with unchecked(), torch.compiler.set_stance(skip_guard_eval_unsafe=graph[2]):
             out = graph[1](graph[0], *args)
-        graph[2] = True
+        if start is not None:  # this call compiled the graph
+            graph[2] = True
+            self.compile_seconds.append(time.perf_counter() - start)
+            batch = "batch 1" if q.shape[0] == 1 else "every batch >= 2"
+            _LOG.info(
+                "compiled %s for %s, %s in %.1f s", type(self.fabric).__name__, batch, q.dtype, self.compile_seconds[-1]
+            )
         if not bool(out[1].all()):  # an edge check failed: the eager call raises (or returns) what eager does
+            self.fallbacks += 1
             return self.fabric(q, qd, return_info=return_info, **inputs)
         if not return_info:
             return out[0]
