@@ -5,9 +5,10 @@ The matched problem (issue 11, the same as the compared symbolic planner's): 7 j
 link7 and the hand), hand-vs-link1/link3 self-collision, posture, damping and speed control
 (``presets.panda_fabric`` on these spheres). One torch thread; medians of thread CPU time.
 
-Rows: eager float64 / float32, compiled float32 and the exported package, at B = 1 (per call) and B = 4096 (per
-state); compile times cold (an empty inductor cache, in a subprocess) and warm (the same cache, a second subprocess);
-the exported package's load and call latency from a fresh process.
+Rows: eager float64 / float32, ``torch.compile(fabric)`` with torch's defaults (the naive way: the value checks
+break the graph), ``tf.compile`` float32 and the exported package, at B = 1 (per call) and B = 4096 (per state);
+compile times cold (an empty inductor cache, in a subprocess) and warm (the same cache, a second subprocess); the
+exported package's load and call latency from a fresh process; each issue-11 target met or by how much it is not.
 
     python -m bench.bench_compile [--seconds 1.0] [--skip-cold]
 """
@@ -99,6 +100,9 @@ def run(seconds: float = 1.0, cold: bool = True) -> dict:
                 fabric, q, qd, inputs = matched_problem(B, dtype)
                 rows[(name, B)] = medians(lambda: fabric(q, qd, **inputs), seconds)[1]  # noqa: B023
             fabric, q, qd, inputs = matched_problem(B)
+            naive = torch.compile(fabric)
+            naive(q, qd, **inputs)
+            rows[("torch.compile float32", B)] = medians(lambda: naive(q, qd, **inputs), seconds)[1]  # noqa: B023
             compiled = tf.compile(fabric)
             compiled(q, qd, **inputs)
             start = time.perf_counter()
@@ -126,8 +130,9 @@ def main(argv=None) -> dict:
     rows = run(args.seconds, not args.skip_cold)
     us = lambda s: f"{s * 1e6:,.0f} µs"  # noqa: E731
     print("| matched Panda problem | B = 1, per call | B = 4096, per state |\n|---|---|---|")
-    for name in ("eager float64", "eager float32", "compiled float32"):
-        print(f"| {name} | {us(rows[(name, 1)])} | {rows[(name, 4096)] / 4096 * 1e6:.2f} µs |")
+    labels = {"torch.compile float32": "`torch.compile(fabric)` float32 (naive)", "compiled float32": "`tf.compile`"}
+    for name in ("eager float64", "eager float32", "torch.compile float32", "compiled float32"):
+        print(f"| {labels.get(name, name)} | {us(rows[(name, 1)])} | {rows[(name, 4096)] / 4096 * 1e6:.2f} µs |")
     print(f"| exported (AOTInductor, fresh process) | {us(rows[('call_s', 1)])} | |")
     print(
         f"\ncompile (first compiled call, this process): {rows[('compile s', 1)]:.1f} s at B = 1, "
@@ -139,6 +144,24 @@ def main(argv=None) -> dict:
             f"compile in a fresh process, B = 1: cold cache {rows[('cold compile s', 1)]:.1f} s, "
             f"warm cache {rows[('warm compile s', 1)]:.1f} s"
         )
+    targets = [  # issue 11: (what, measured, target, unit)
+        ("tf.compile, B = 1", rows[("compiled float32", 1)] * 1e6, 150, "µs"),
+        ("tf.compile, B = 4096, per state", rows[("compiled float32", 4096)] / 4096 * 1e6, 2, "µs"),
+        ("exported, B = 1", rows[("call_s", 1)] * 1e6, 150, "µs"),
+        ("eager float32, B = 1", rows[("eager float32", 1)] * 1e6, 1000, "µs"),
+    ]
+    if ("cold compile s", 1) in rows:
+        targets += [
+            ("compile, cold", rows[("cold compile s", 1)], 60, "s"),
+            ("compile, warm", rows[("warm compile s", 1)], 5, "s"),
+        ]
+    print(
+        "\ntargets: "
+        + "; ".join(
+            f"{what} {value:,.1f} {unit} (≤ {target} {unit}: {'met' if value <= target else f'{value / target:.1f}x'})"
+            for what, value, target, unit in targets
+        )
+    )
     return rows
 
 

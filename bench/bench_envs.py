@@ -3,13 +3,14 @@
 Each env runs with its default substeps (fabric evaluations per env step, semi-implicit Euler) and uniform
 random actions in "potential" mode; autoreset included. Also times one fabric evaluation at the same batch
 size (the cost per substep) and prints Markdown tables of medians (wall and thread CPU time; the box is
-shared, CPU time is the steadier number). Targets: PointMass >= 1 M env-steps/s at 4096 envs; PandaReach
->= 25 k env-steps/s at 4096 envs and >= 10 k at 256.
+shared, CPU time is the steadier number). Targets (issue 11): PointMass >= 1 M env-steps/s at 4096 envs;
+PandaReach >= 50 k env-steps/s at 4096 envs and >= 25 k at 256; the compiled step at least as fast as the eager one
+at every size.
 
-    python -m bench.bench_envs [--threads 1] [--seconds 1.0] [--sizes 1 16 256 4096] [--compile]
+    python -m bench.bench_envs [--threads 1] [--seconds 1.0] [--sizes 1 16 256 4096] [--eager-only]
 
-``--compile`` also times the opt-in ``torch.compile``d step (``compile=True``; tens of seconds of compilation
-per env and size, not counted).
+Every env and size is timed eager and with the opt-in ``torch.compile``d step (``compile=True``; tens of seconds
+of compilation per env and size, not counted); ``--eager-only`` skips the compiled rows.
 """
 
 from __future__ import annotations
@@ -63,13 +64,13 @@ def main() -> None:
     parser.add_argument("--threads", type=int, default=1)
     parser.add_argument("--seconds", type=float, default=1.0, help="time budget per measurement")
     parser.add_argument("--sizes", type=int, nargs="+", default=[1, 16, 256, 4096])
-    parser.add_argument("--compile", action="store_true", help="also time the compiled step")
+    parser.add_argument("--eager-only", action="store_true", help="skip the compiled step")
     args = parser.parse_args()
     torch.set_num_threads(args.threads)
     print(f"torch {torch.__version__}, {torch.get_num_threads()} thread(s), float32, medians\n")
     print("| env | step | num_envs | substeps | ms / env step | ms (CPU) | env-steps/s | ms / fabric eval | fabric % |")
     print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
-    for compile in (False, True) if args.compile else (False,):
+    for compile in (False,) if args.eager_only else (False, True):
         for name, env_class in ENVS.items():
             for n in args.sizes:
                 r = bench_env(env_class, n, args.seconds, compile)
