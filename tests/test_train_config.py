@@ -89,6 +89,12 @@ def test_bad_values_are_rejected(patch, message):
         from_dict({**MINIMAL, **patch})
 
 
+def test_env_kwargs_may_ask_for_the_compiled_step_with_a_bool():
+    assert from_dict({**MINIMAL, "env_kwargs": {"compile": True}}).env_kwargs == {"compile": True}
+    with pytest.raises(TypeError, match="compile"):
+        from_dict({**MINIMAL, "env_kwargs": {"compile": "yes"}})
+
+
 def test_missing_keys_are_named():
     with pytest.raises(ValueError, match=r"missing config key\(s\) \['total_steps'\]"):
         from_dict({"env": "torchfabrics/PointMass-v0", "algo": "ppo"})

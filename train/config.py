@@ -31,7 +31,9 @@ CONFIG_DIR = Path(files("torchfabrics.configs"))
 EVAL_SEED = 2**40  # evaluation episodes' seeds start here: far from every training seed
 TRAIN_SEED_STRIDE = 2**20  # run seed s trains on env seeds s * stride + i (no episode shared between seeds)
 PORTABLE_PREFIX = "torchfabrics.envs:"  # envs.portable_id's form of an id
-ENV_OPTIONS = {"action_mode": str}  # env arguments a config may set besides the env's config fields
+# env arguments a config may set besides the env's config fields; compile: the torch.compiled env step (the same
+# episodes up to rounding, several times faster at 1-256 envs: README "Benchmarks")
+ENV_OPTIONS = {"action_mode": str, "compile": bool}
 
 
 @dataclass(frozen=True)
