@@ -8,6 +8,10 @@ every test, that *is* the safe step's result; otherwise the step is recomputed e
 which substeps the rows that need it and raises what the eager step raises. So a compiled step returns what the
 eager step returns, up to floating-point rounding.
 
+A compiled step that is recomputed eagerly ``GIVE_UP`` steps in a row (a miscompiled graph: inductor's PlanarArm
+step at batch 1, see ``CompiledStep``) stops trying: the env steps eagerly from then on (``gave_up``, warned once),
+so a compiled env is never much slower than an eager one.
+
 Compiling costs tens of seconds per batch size (cached per process); ``euler`` and ``semi_implicit``
 integrators only (RK4's stage evaluations make the graph several times larger for little gain).
 """
@@ -15,6 +19,7 @@ integrators only (RK4's stage evaluations make the graph several times larger fo
 from __future__ import annotations
 
 import types
+import warnings
 
 import torch
 from torch import Tensor
@@ -25,6 +30,7 @@ from .core import FabricTask, StepResult
 from .state import Scene, State
 
 COMPILABLE_METHODS = ("euler", "semi_implicit")
+GIVE_UP = 8  # eager recomputations in a row after which a CompiledStep steps eagerly for good
 
 
 def _fast_step(task: FabricTask, q, qd, goal, centers, radii, mask, hold, a, clipped) -> tuple:
@@ -49,16 +55,19 @@ class CompiledStep:
         # A copy of the code object per instance gives each its own cache.
         own = _fast_step.__code__.replace()
         fast_step = types.FunctionType(own, _fast_step.__globals__, _fast_step.__name__)
-        # inductor (torch 2.13) miscompiles PlanarArm's step at batch 1 (qd off by ~1): the acceptance test catches it
-        # and every such step is recomputed eagerly (``fallbacks``). Passing inductor options (reorder_for_locality
-        # off fixes that graph) makes PointMass's batch-1 step silently wrong instead, so none are passed.
+        # inductor (torch 2.13) miscompiles PlanarArm's step at batch 1 (qd off by ~1): the acceptance test catches it,
+        # the step is recomputed eagerly (``fallbacks``) and after GIVE_UP such steps the env steps eagerly. Passing
+        # inductor options (reorder_for_locality off fixes that graph) makes PointMass's batch-1 step silently wrong
+        # instead, so none are passed.
         self._fast_step = torch.compile(fast_step, dynamic=False, fullgraph=True)
         self.fallbacks = 0  # compiled steps recomputed eagerly (a row failed the acceptance test)
+        self.gave_up = False  # GIVE_UP fallbacks in a row: every later step is the eager one
+        self._in_a_row = 0
         self._warm = False  # the first step runs eagerly: it fills the lazy caches (e.g. constants cast to the dtype)
 
     def __call__(self, state: State, action: Tensor) -> StepResult:
         """``FabricTask.step``'s result."""
-        if not self._warm:
+        if not self._warm or self.gave_up:
             self._warm = True
             return self.task.step(state, action)
         a, clipped = self.task.check_action(action, state.q.shape[0])
@@ -70,5 +79,15 @@ class CompiledStep:
         finite = torch.isfinite(torch.cat([q, qd, obs, reward[:, None], info["energy"][:, None]], -1)).all()
         if not bool(finite & whole.all()):
             self.fallbacks += 1
+            self._in_a_row += 1
+            if self._in_a_row == GIVE_UP:
+                self.gave_up = True
+                warnings.warn(
+                    f"the compiled env step failed the safe step's acceptance test {GIVE_UP} steps in a row (a "
+                    f"miscompiled graph, or rows that keep needing substeps) at batch {state.q.shape[0]}; this env "
+                    "steps eagerly from now on (the same results)",
+                    stacklevel=3,
+                )
             return self.task.step(state, action)  # the eager safe step substeps the rows that need it
+        self._in_a_row = 0
         return StepResult(State(q, qd, scene, hold), obs, reward, terminated, info)

@@ -51,7 +51,7 @@ def test_compiled_step_equals_eager_step(env_class):
 def test_compiled_step_takes_the_compiled_path_at_batch_one(env_class):
     """One env, 20 steps of small random actions from a seeded reset: every step after the first (eager) one is the
     compiled result, none recomputed eagerly, and it equals the eager step. (PlanarArm's batch-1 graph is
-    miscompiled by inductor and caught by the acceptance test: it falls back every step, see CompiledStep.)"""
+    miscompiled by inductor and caught by the acceptance test: that env steps eagerly after GIVE_UP fallbacks.)"""
     eager, compiled = env_class(num_envs=1), env_class(num_envs=1, compile=True)
     actions = np.random.default_rng(1).uniform(-0.5, 0.5, (20, 1, eager.single_action_space.shape[0]))
     eager.reset(seed=5)
@@ -61,6 +61,32 @@ def test_compiled_step_takes_the_compiled_path_at_batch_one(env_class):
         obs_c, *_ = compiled.step(a)
         np.testing.assert_allclose(obs_c, obs_e, rtol=0, atol=1e-5)
     assert compiled._step.fallbacks == 0
+
+
+def test_a_compiled_step_that_keeps_failing_steps_eagerly_for_good():
+    """GIVE_UP eager recomputations in a row (here: a fast path, run uncompiled, whose acceptance test always fails)
+    and the compiled path is not tried again, with one warning; every step equals the eager env's."""
+    from torchfabrics.envs.compiled import GIVE_UP, _fast_step
+
+    eager, compiled = PointMassVectorEnv(num_envs=3), PointMassVectorEnv(num_envs=3, compile=True)
+    calls = []
+
+    def failing(*args):
+        calls.append(1)
+        return (*_fast_step(*args)[:-1], torch.zeros(3, dtype=torch.bool))
+
+    compiled._step._fast_step = failing
+    eager.reset(seed=2)
+    compiled.reset(seed=2)
+    actions = np.random.default_rng(2).uniform(-1, 1, (GIVE_UP + 6, 3, 2))
+    with pytest.warns(UserWarning, match=f"acceptance test {GIVE_UP} steps in a row") as caught:
+        for a in actions:
+            obs_e, rew_e, *_ = eager.step(a)
+            obs_c, rew_c, *_ = compiled.step(a)
+            np.testing.assert_array_equal(obs_c, obs_e)
+            np.testing.assert_array_equal(rew_c, rew_e)
+    assert len([w for w in caught if "acceptance test" in str(w.message)]) == 1
+    assert len(calls) == GIVE_UP and compiled._step.gave_up  # the first step is the eager warm-up
 
 
 def test_compiled_step_refuses_rk4():
