@@ -6,7 +6,6 @@ weighted average of accelerations (eq. 6-7), energization (Prop. 4.22, eq. 41-43
 
 from __future__ import annotations
 
-import functools
 from dataclasses import dataclass
 
 import torch
@@ -109,11 +108,19 @@ def cholesky_solve(M: Tensor, b: Tensor) -> Tensor:
     return torch.stack(x, -2)
 
 
-@functools.lru_cache(maxsize=64)
+_PROBES: dict[int, Tensor] = {}  # n -> _probe_vectors(n) (a plain dict: torch.compile reads it as a constant)
+
+
 def _probe_vectors(n: int) -> Tensor:
     """Two unit probe vectors (n, 2), float64: p_i = sqrt(prime_i) and (-1)^i sqrt(prime_i). Square roots of distinct
     primes have no rational relation, so no null vector with rational entries (e.g. e_i - e_j: two coordinates that
     move together) is orthogonal to them, as it would be to the vector of ones."""
+    if n not in _PROBES:
+        _PROBES[n] = _make_probes(n)
+    return _PROBES[n]
+
+
+def _make_probes(n: int) -> Tensor:
     primes, k = [], 2
     while len(primes) < n:
         if all(k % p for p in primes if p * p <= k):
