@@ -139,11 +139,16 @@ def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path):
     close(got["qdd"], want, torch.float32)
 
 
-def test_an_indefinite_root_metric_takes_the_eager_path():
-    """Compiled fabrics factorize the root metric by Cholesky, which needs it positive definite; an invertible
-    indefinite one (which eager LU solves) fails the edge check and gives the eager result."""
-    negative = tf.Riemannian(lambda x: -1.5 * torch.eye(2, dtype=x.dtype).expand(x.shape[0], 2, 2))
-    fabric = tf.Fabric([tf.Leaf(tf.Identity(), tf.Euclidean(0.5)), tf.Leaf(tf.Identity(), negative)]).double()
+@pytest.mark.parametrize(
+    "G", [[[-1.5, 0.0], [0.0, -1.5]], [[1.0, 0.8], [0.0, 1.0]]], ids=["indefinite", "not symmetric"]
+)
+def test_a_root_metric_cholesky_cannot_factorize_takes_the_eager_path(G):
+    """Compiled fabrics factorize the root metric by Cholesky, which needs it symmetric positive definite; an
+    invertible indefinite or non-symmetric one (which eager LU solves) fails the edge check and gives the eager
+    result (a Riemannian energy returns its metric G as given, symmetric or not)."""
+    G = torch.tensor(G, dtype=torch.float64)
+    other = tf.Riemannian(lambda x: G.to(x.dtype).expand(x.shape[0], 2, 2))
+    fabric = tf.Fabric([tf.Leaf(tf.Identity(), tf.Euclidean(0.5)), tf.Leaf(tf.Identity(), other)]).double()
     compiled = tf.compile(fabric)
     q, qd = torch.randn(3, 2, dtype=torch.float64), torch.randn(3, 2, dtype=torch.float64)
     compiled(q, qd)  # the first call of a kind runs eagerly, then compiles

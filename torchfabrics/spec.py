@@ -64,15 +64,18 @@ def solve(M: Tensor, rhs: Tensor) -> Tensor:
 
 
 UNROLLED = 12  # inside torch.compile, metrics up to this size are factorized by ``cholesky_solve`` (unrolled)
+ASYMMETRY = 1024  # |M - M^T| above this many eps of max |M| is not rounding: such an M is not symmetric
 
 
 def _solve_ex(M: Tensor, b: Tensor) -> tuple[Tensor, Tensor]:
     """``torch.linalg.solve_ex(M, b)``: (x (*, n, k), info (*,) int32, 0 where solved). Inside ``torch.compile`` a
     small metric is factorized by ``cholesky_solve`` instead (one fused loop over the batch, no LAPACK call per
-    matrix); where M is not positive definite its x is not finite, and a compiled fabric's edge check sends that
-    row to the eager path (LU), which gives the eager result or error."""
+    matrix); where M is not symmetric positive definite its x is not finite, and a compiled fabric's edge check
+    sends that row to the eager path (LU), which gives the eager result or error."""
     if torch.compiler.is_compiling() and M.shape[-1] <= UNROLLED:
-        x = cholesky_solve(M, b)
+        limit = ASYMMETRY * torch.finfo(M.dtype).eps * M.abs().amax((-2, -1))
+        symmetric = (M - M.mT).abs().amax((-2, -1)) <= limit  # cholesky_solve reads the lower triangle only
+        x = torch.where(symmetric[..., None, None], cholesky_solve(M, b), float("nan"))
         return x, (~torch.isfinite(x).flatten(-2).all(-1)).to(torch.int32)
     return torch.linalg.solve_ex(M, b)
 
