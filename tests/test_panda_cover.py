@@ -139,7 +139,8 @@ def test_fit_covers_simple_shapes(shape, margin, most):
     points, normals = capsule(1500, 0.05, 0.3) if shape == "capsule" else box(1500, (0.1, 0.05, 0.03))
     centers, radii = spheres.fit_spheres(points, normals, margin=margin)
     p = torch.as_tensor(points)
-    assert bool(((torch.cdist(p, centers) <= radii).any(-1)).all())  # 100 % covered
+    # 100 % covered, each sample inside by the fit's stated slack (half of it: cdist rounds its own way)
+    assert bool(((torch.cdist(p, centers) <= radii - 0.5 * spheres.cover_slack(p)).any(-1)).all())
     print(f"{shape}, margin {margin}: {len(radii)} spheres")
     assert 1 <= len(radii) <= most
     if shape == "capsule":  # distance from the axis segment + radius - capsule radius

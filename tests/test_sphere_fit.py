@@ -209,8 +209,10 @@ def test_grow_to_cover_puts_every_point_in_a_sphere():
     centers, radii = torch.rand(5, 3, generator=g, dtype=torch.float64), torch.full((5,), 0.2, dtype=torch.float64)
     points = torch.rand(400, 3, generator=g, dtype=torch.float64)
     grown = spheres.grow_to_cover(centers, radii, points)
-    assert bool((grown >= radii).all()) and bool(((torch.cdist(points, centers) <= grown).any(-1)).all())
-    inside = points[(torch.cdist(points, centers) <= radii).any(-1)]
+    slack = spheres.cover_slack(points)  # every point ends inside by the stated slack, however |p - c| is rounded
+    assert 0 < slack < 1e-12
+    assert bool((grown >= radii).all()) and bool(((torch.cdist(points, centers) <= grown - 0.5 * slack).any(-1)).all())
+    inside = points[(torch.cdist(points, centers) <= radii - 2 * slack).any(-1)]  # inside by more than the slack
     assert torch.equal(spheres.grow_to_cover(centers, radii, inside), radii)
 
 

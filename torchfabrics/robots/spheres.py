@@ -23,7 +23,11 @@ The fit (``fit_spheres``), for samples p_i with outward unit normals n_i:
 4. Tighten: assign each sample to the chosen sphere it lies deepest in and shrink every radius to its farthest
    assigned sample, until nothing changes (radii never grow).
 
-So every sample lies in some sphere (|p - c| <= r, exactly: r is a max of such distances) and ``margin`` trades
+5. Grow every radius by ``COVER_SLACK`` = 64 ulps of the samples' extent (max |p|, float64): r above is a max of
+   distances computed one way, and another formula for |p - c| (``torch.cdist``'s matrix form, a norm) rounds
+   differently by a few ulps; the slack is what makes "inside" hold whichever way it is computed.
+
+So every sample lies in some sphere, |p - c| <= r - COVER_SLACK (to rounding), and ``margin`` trades
 the count for how far the spheres bulge past the surface (larger margin: fewer, fatter spheres). Costs O(N^2)
 time and memory in the N samples of a link (3000: about a second per link on one CPU thread).
 """
@@ -113,6 +117,15 @@ def _as_tensor(x) -> Tensor:
     return torch.as_tensor(np.asarray(x), dtype=torch.float64)
 
 
+COVER_ULPS = 64  # the fitted radii's slack, in ulps of the samples' extent (see the module docstring, step 5)
+
+
+def cover_slack(points) -> float:
+    """``COVER_ULPS`` ulps (float64) of the extent max |p| of ``points`` (N, 3) (m): the slack ``fit_spheres`` and
+    ``grow_to_cover`` add to the radii, so that "inside" does not depend on how a distance is rounded."""
+    return COVER_ULPS * torch.finfo(torch.float64).eps * float(_as_tensor(points).norm(dim=-1).max())
+
+
 def medial_balls(points, normals, chunk: int = 2048) -> tuple[Tensor, Tensor]:
     """The shrinking-ball medial candidates of samples (N, 3) with outward normals (N, 3): centers (N, 3) and
     radii (N,) of the largest ball that touches each sample from inside and holds no other sample. In closed
@@ -200,16 +213,16 @@ def fit_spheres(points, normals, margin: float = 0.02, pad: float = 0.0) -> tupl
         r = new
     keep = torch.zeros_like(r, dtype=torch.bool)
     keep[owner] = True  # drop a sphere that lost all its samples to the others
-    return c[keep], r[keep] + pad
+    return c[keep], r[keep] + cover_slack(p) + pad
 
 
 def grow_to_cover(centers, radii, points) -> Tensor:
-    """``radii`` (S,) grown so that every point (P, 3) is inside a sphere: a point outside every sphere grows the
-    one it is least outside of (for surface points between the fitted samples). float64."""
+    """``radii`` (S,) grown so that every point (P, 3) is inside a sphere by ``cover_slack``: a point that is not
+    grows the one it is least outside of (for surface points between the fitted samples). float64."""
     c, r, p = _as_tensor(centers), _as_tensor(radii), _as_tensor(points)
     d = torch.cdist(p, c)  # (P, S)
     owner = (d - r).argmin(-1)
-    reach = d[torch.arange(len(p)), owner]
+    reach = d[torch.arange(len(p)), owner] + cover_slack(p)
     return r.scatter_reduce(0, owner, reach, "amax")
 
 
