@@ -164,7 +164,8 @@ def test_self_collision_map_equals_autograd(panda):
 
 
 def test_sphere_distance_with_point_radii(panda):
-    """Link spheres vs obstacles: x = |y - c| / (r_obstacle + r_sphere) - 1; analytic J, Jdot qd == autograd."""
+    """Link spheres vs obstacles: x = |y - c| / (r_obstacle + r_sphere) - 1; analytic J, Jdot qd == autograd. The base
+    link's spheres (frame 0: no joint moves them) get x = 1 and J = 0 against these static spheres."""
     B = 4
     q = panda.ready + 0.2 * torch.randn(B, 7, dtype=torch.float64, generator=torch.Generator().manual_seed(8))
     qd = torch.randn(B, 7, dtype=torch.float64)
@@ -174,7 +175,11 @@ def test_sphere_distance_with_point_radii(panda):
     x, J, Jdqd = jacobians(dist, q, qd, obstacles=obstacles)
     c = panda.collision_points()(q).view(B, -1, 1, 3)
     direct = (c - obstacles.centers[:, None]).norm(dim=-1) / (0.08 + panda.sphere_radii[:, None]) - 1
+    base = panda.collision_points().frames == 0  # (S,)
+    assert 0 < int(base.sum()) < len(base)
+    direct[:, base] = 1.0
     torch.testing.assert_close(x, direct.flatten(1), rtol=0, atol=1e-14)
+    assert not bool(J.view(B, -1, 2, 7)[:, base].any())
     ref = autograd_jacobians(lambda q_: dist(q_, obstacles), q, qd)
     torch.testing.assert_close(J, ref[1], rtol=0, atol=1e-12)
     torch.testing.assert_close(Jdqd, ref[2], rtol=0, atol=1e-12)

@@ -14,11 +14,20 @@ One call, for states q, qd (B, n):
 
 With beta - (alpha_ex - alpha_Le) >= damping.minimum > 0 the total energy He + psi decreases at the
 rate -(beta - alpha_ex + alpha_Le) qd^T M qd, so the forced system comes to rest (Prop. 8.1).
+
+Dynamic fabrics (Spahn et al., "Dynamic Optimization Fabrics", 2023). An input that moves (an obstacle set with
+velocities, a ``Goal`` with a velocity) makes a map time dependent, x = phi(q, t): its rate xd = J qd + d_t phi is the
+*relative* rate and its curvature term carries the reference's acceleration (the pulled-back force gains -M x~dd),
+so each leaf acts in relative coordinates. The root then energizes and damps the relative velocity
+v = M^-1 u, u = sum J_i^T Me_i xd_i (the metric-weighted joint velocity that makes every leaf's relative rate; v =
+qd when nothing moves): with dHe/dt = u . qdd + sum_i xd_i . f_e,i, alpha_Le makes qdd = -h + alpha_Le v conserve
+He = sum_i He_i(x_i, xd_i), and qdd = -h - M^-1 d_q psi + (alpha_ex - beta) v. When every leaf and the potential are
+relative to one moving frame, He + psi decreases at -(beta - alpha_ex + alpha_Le) v^T M v there (Spahn et al.,
+Prop. IV.4 and Lemma IV.11: convergence to a moving goal); a robot at rest moves away from an obstacle coming at it.
 """
 
 from __future__ import annotations
 
-import dataclasses
 import warnings
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -26,6 +35,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor, nn
 
+from . import tree
 from .checks import (
     check_inputs,
     check_instance,
@@ -86,6 +96,12 @@ class Leaf(nn.Module):
         h2 = None if self.geometry is None else self.geometry(x, xd)
         Mk = _times(Me, Jdqd)
         return LeafTerms(J, Me, Mk if h2 is None else _times(Me, h2) + Mk, fe + Mk, He)
+
+    def report(self, ctx: Context, metric: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """A barrier leaf's distances x, rates xd and energies 1/2 xd_i (Me xd)_i (B, m) each, in a layout that is the
+        same at every state (what the safe step compares); ``metric``: the leaf's Me at ``ctx``."""
+        lin = ctx(self.map)
+        return lin.x, lin.xd, 0.5 * lin.xd * _times(metric, lin.xd)
 
 
 class Forcing(nn.Module):
@@ -247,14 +263,21 @@ class Fabric(nn.Module):
         if _THREADS["check"]:
             _warn_threads(q.shape[0])
         ctx = Context(q, qd, broadcast_inputs(inputs, q.shape[0]))
-        # (B, n, n), (B, n, 3) = [f_h, f_e, d_q psi]; with return_info He, psi (B,) and the barrier terms (B, m)
-        M, F, He, psi, barriers = self._pull(ctx, return_info)
-        sol = solve(M, F[..., ::2])  # (B, n, 2): h, M^-1 d_q psi
+        moving = tree.moving(ctx.inputs)
+        # (B, n, n), (B, n, 3) = [f_h, f_e, d_q psi] (+ the momentum u with moving inputs); with return_info He, psi
+        # (B,) and the barrier terms (B, m)
+        M, F, He, psi, barriers, work = self._pull(ctx, return_info, moving)
+        sol = solve(M, F[..., [0, 2, 3]] if moving else F[..., ::2])  # (B, n, 2): h, M^-1 d_q psi (, v = M^-1 u)
         h, accel, force = sol[..., 0], -sol[..., 0] - sol[..., 1], F[..., 2]
-        # qd . [M qd, f_h, f_e, h, M^-1 d_q psi, qd] in one product, (B, 6)
-        column = qd.unsqueeze(-1)  # (B, n, 1)
-        dots = (column.mT @ torch.cat([M @ column, F[..., :2], sol, column], -1)).squeeze(-2)
+        # the velocity the fabric energizes and damps: qd, or with moving inputs the relative velocity v
+        vel = sol[..., 2] if moving else qd
+        # vel . [M vel, f_h, f_e, h, M^-1 d_q psi, vel] in one product, (B, 6)
+        column = vel.unsqueeze(-1)  # (B, n, 1)
+        momentum = F[..., 3:] if moving else M @ column  # M v = u
+        dots = (column.mT @ torch.cat([momentum, F[..., :2], sol[..., :2], column], -1)).squeeze(-2)
         qMq, q_fh, q_fe, q_h, q_s, qq = dots.unbind(-1)
+        if moving:  # the leaves' power sum_i xd_i . f_e,i (xd_i relative): qd . f_e for static maps
+            q_fe = work
         alpha_le = alpha_of(q_fe - q_fh, qMq)  # eq. 41: qd . (M (-h) + f_e) with M h = f_h
         eta, beta = None, torch.zeros_like(alpha_le)
         if self.speed is None:
@@ -265,7 +288,7 @@ class Fabric(nn.Module):
             beta = torch.relu(alpha_ex - alpha_le)
         if self.damping is not None:
             beta = beta + self.damping(ctx)
-        qdd = accel + (alpha_ex - beta).unsqueeze(-1) * qd
+        qdd = accel + (alpha_ex - beta).unsqueeze(-1) * vel
         if data_checks() and not bool(torch.isfinite(qdd).all()):
             bad = torch.nonzero(~torch.isfinite(qdd).all(-1)).flatten()[:8].tolist()
             raise ValueError(
@@ -280,33 +303,39 @@ class Fabric(nn.Module):
         """The unenergized, unforced root geometry's acceleration -h (B, n) (Prop. 6.2)."""
         q, qd = check_state(q, qd)
         check_inputs(inputs, self._input_set, "Fabric.geometry")
-        M, F, *_ = self._pull(Context(q, qd, broadcast_inputs(inputs, q.shape[0])), False)
+        M, F, *_ = self._pull(Context(q, qd, broadcast_inputs(inputs, q.shape[0])), False, False)
         return -solve(M, F[..., 0])
 
-    def _pull(self, ctx: Context, value: bool) -> tuple:
+    def _pull(self, ctx: Context, value: bool, moving: bool = False) -> tuple:
         """The root metric M (B, n, n), the root forces F = [f_h, f_e, d_q psi] (B, n, 3) and, if ``value``, He and
         psi (B,) and the barrier leaves' distances, rates and energies 1/2 xd_i (Me xd)_i (B, m) each (else None).
+        With ``moving`` inputs F has a fourth column, the momentum u = sum J_i^T Me_i xd_i, and the last result is the
+        leaves' power sum_i xd_i . f_e,i (B,) (xd_i the relative rates; else None).
 
         The transform tree: leaves and forcing terms on one task map (one instance) are summed in its task space,
         then each task space is pulled back once along its structured Jacobian (``torchfabrics.jacobian``), the
         dense ones stacked into one product.
         """
         q = ctx.q
-        spaces: dict[int, list] = {}  # id(map) -> [J, metric, f_h, f_e, d_x psi]
-        energies, potentials = [], []
+        spaces: dict[int, list] = {}  # id(map) -> [J, metric, f_h, f_e, d_x psi(, Me xd)]
+        energies, potentials, work = [], [], None
         barriers = [[q[:, :0]], [q[:, :0]], [q[:, :0]]]  # distances, rates, energies (m = 0 without barrier leaves)
+        empty = [None] * (5 if moving else 4)
         for leaf in self.leaves:
             J, Me, fh, fe, He = leaf.terms(ctx)
-            space = spaces.setdefault(id(leaf.map), [J, None, None, None, None])
+            space = spaces.setdefault(id(leaf.map), [J, *empty])
             space[1:4] = add_metrics(space[1], Me), _add(space[2], fh), _add(space[3], fe)
             energies.append(He)
+            if moving:
+                xd = ctx(leaf.map).xd  # memoised: the evaluation terms() used
+                space[5] = _add(space[5], _times(Me, xd))
+                work = _add(work, (xd * fe).sum(-1))
             if value and leaf.barrier:
-                lin = ctx(leaf.map)  # memoised: the evaluation terms() used
-                for parts, v in zip(barriers, (lin.x, lin.xd, 0.5 * lin.xd * _times(Me, lin.xd)), strict=True):
+                for parts, v in zip(barriers, leaf.report(ctx, Me), strict=True):
                     parts.append(v)
         for term in self.forcing:
             J, grad, psi = term.terms(ctx, value)
-            space = spaces.setdefault(id(term.map), [J, None, None, None, None])
+            space = spaces.setdefault(id(term.map), [J, *empty])
             space[4] = _add(space[4], grad)
             potentials.append(psi)
         specs: list[tuple[Jacobian, Tensor | None, Tensor]] = []
@@ -315,9 +344,9 @@ class Fabric(nn.Module):
             specs.append((J, metric, torch.stack([torch.zeros_like(like) if f is None else f for f in forces], -1)))
         M, F = assemble(specs, q.shape[-1])
         if not value:
-            return M, F, None, None, None
+            return M, F, None, None, None, work
         psi = torch.stack(potentials, -1).sum(-1) if potentials else torch.zeros_like(q[:, 0])
-        return M, F, torch.stack(energies, -1).sum(-1), psi, [torch.cat(parts, -1) for parts in barriers]
+        return M, F, torch.stack(energies, -1).sum(-1), psi, [torch.cat(parts, -1) for parts in barriers], work
 
 
 def _times(Me: Tensor, v: Tensor) -> Tensor:
@@ -350,18 +379,6 @@ def _warn_threads(batch: int) -> None:
 
 
 def broadcast_inputs(inputs: dict, batch: int) -> dict:
-    """``inputs`` with every batch-1 tensor (or dataclass of tensors, e.g. ``Spheres``) expanded to ``batch`` rows."""
-    if batch == 1:
-        return inputs
-    return {k: _broadcast(v, batch) for k, v in inputs.items()}
-
-
-def _broadcast(value, batch: int):
-    if isinstance(value, Tensor):
-        return value.expand(batch, *value.shape[1:]) if value.ndim and value.shape[0] == 1 else value
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        fields = {f.name: getattr(value, f.name) for f in dataclasses.fields(value)}
-        first = next((v for v in fields.values() if isinstance(v, Tensor)), None)
-        if first is not None and first.ndim and first.shape[0] == 1:
-            return dataclasses.replace(value, **{k: _broadcast(v, batch) for k, v in fields.items()})
-    return value
+    """``inputs`` with every batch-1 tensor (alone or in a dataclass, e.g. ``Spheres``, or a tuple of them) expanded
+    to ``batch`` rows."""
+    return tree.broadcast(inputs, batch)

@@ -26,12 +26,24 @@ interior and cannot raise the energy (He(q, 0) = 0 <= He(q, qd), psi unchanged);
 from the ``StepReport`` (``return_report=True``; the envs put it in ``info``). No row ever raises.
 Only rows that need it substep: each retry gathers the rows still running (masks and index_select, no Python
 loop over rows), so the cost grows with the rows near a boundary, not with B.
+
+Moving obstacles and goals (inputs with velocities: a dynamic fabric, ``torchfabrics.fabric``). The inputs are those
+at the step's start; each proposal is evaluated with them moved to its own time (``tree.advance``: each obstacle
+predicted from its velocity and acceleration), and accepted iff it is finite and every barrier distance to the
+*moved* obstacles keeps its fraction; the energy test is left out (a moving obstacle or goal does work on the
+fabric: He + psi may rise). What holds: every state a step returns is outside every obstacle where they are at
+that time, by the same induction, as long as the robot can get away. What does not: an obstacle faster than the
+robot can retreat, or one that pins it against a limit or another obstacle, can reach it; the row's proposals then
+fail until it stalls, and if at the step's end (obstacles moved by dt) a barrier distance is <= 0 the row is
+*overrun*: held at rest where it was, reported per row (``StepReport.overrun``; the envs end the episode with its own
+reason), never raised; later steps hold it. ``rollout`` moves the inputs by dt after every step.
 """
 
 from __future__ import annotations
 
 import dataclasses
 from collections.abc import Callable
+from contextlib import contextmanager
 from dataclasses import dataclass
 from typing import NamedTuple
 
@@ -39,6 +51,7 @@ import torch
 from torch import Tensor
 from torch.utils.checkpoint import checkpoint
 
+from . import tree
 from .checks import check_positive, check_state, unchecked
 from .fabric import Fabric
 
@@ -56,13 +69,22 @@ def _semi_implicit(accel: Accel, q: Tensor, qd: Tensor, dt, inputs: dict, qdd: T
 
 def _rk4(accel: Accel, q: Tensor, qd: Tensor, dt, inputs: dict, qdd: Tensor) -> tuple[Tensor, Tensor]:
     k1q, k1v = qd, qdd
-    k2q, k2v = qd + 0.5 * dt * k1v, accel(q + 0.5 * dt * k1q, qd + 0.5 * dt * k1v, **inputs)
-    k3q, k3v = qd + 0.5 * dt * k2v, accel(q + 0.5 * dt * k2q, qd + 0.5 * dt * k2v, **inputs)
-    k4q, k4v = qd + dt * k3v, accel(q + dt * k3q, qd + dt * k3v, **inputs)
+    mid, end = later(inputs, 0.5 * dt), later(inputs, dt)  # moving inputs at each stage's time
+    k2q, k2v = qd + 0.5 * dt * k1v, accel(q + 0.5 * dt * k1q, qd + 0.5 * dt * k1v, **mid)
+    k3q, k3v = qd + 0.5 * dt * k2v, accel(q + 0.5 * dt * k2q, qd + 0.5 * dt * k2v, **mid)
+    k4q, k4v = qd + dt * k3v, accel(q + dt * k3q, qd + dt * k3v, **end)
     return (
         q + dt / 6 * (k1q + 2 * k2q + 2 * k3q + k4q),
         qd + dt / 6 * (k1v + 2 * k2v + 2 * k3v + k4v),
     )
+
+
+def later(inputs: dict, dt) -> dict:
+    """The per-call ``inputs`` ``dt`` later (a float or a (B, 1) or (B,) tensor): moving obstacles and goals
+    advanced (``tree.advance``), the rest as they are."""
+    if not tree.moving(inputs):
+        return inputs
+    return tree.advance(inputs, dt.reshape(-1) if isinstance(dt, Tensor) else dt)
 
 
 # each takes the acceleration at (q, qd) (the step's first evaluation) and ``dt`` as a float or a (B, 1) tensor
@@ -103,11 +125,13 @@ class Safety:
 
 @dataclass(frozen=True)
 class StepReport:
-    """Per row (B,) of a safe step: accepted substeps (int64), rejected proposals (int64), stalled (bool)."""
+    """Per row (B,) of a safe step: accepted substeps (int64), rejected proposals (int64), stalled (bool) and
+    overrun (bool: a moving obstacle reached the row, see the module docstring; None: nothing moved)."""
 
     substeps: Tensor
     rejected: Tensor
     stalled: Tensor
+    overrun: Tensor | None = None
 
 
 @dataclass(frozen=True)
@@ -150,14 +174,9 @@ def evaluate(fabric, q: Tensor, qd: Tensor, inputs: dict) -> Evaluation:
 
 
 def take_rows(value, index: Tensor, batch: int):
-    """Rows ``index`` of a per-call input: tensors with a leading batch dim ``batch``, and dataclasses of them
-    (e.g. ``Spheres``); anything else (a batch-1 or 0-d tensor, a constant) is shared by every row."""
-    if isinstance(value, Tensor):
-        return value[index] if value.ndim and value.shape[0] == batch else value
-    if dataclasses.is_dataclass(value) and not isinstance(value, type):
-        fields = {f.name: take_rows(getattr(value, f.name), index, batch) for f in dataclasses.fields(value)}
-        return dataclasses.replace(value, **fields)
-    return value
+    """Rows ``index`` of a per-call input (``tree.take``): tensors with a leading batch dim ``batch``, dataclasses of
+    them (e.g. ``Spheres``) and tuples; anything else (a batch-1 or 0-d tensor, a constant) is shared by every row."""
+    return tree.take(value, index, batch)
 
 
 def propose(
@@ -169,15 +188,20 @@ def propose(
     tested, not raised on), so it compiles."""
     with unchecked():
         q1, qd1 = _integrator(method)(fabric, q, qd, h[:, None], inputs, start.qdd)
-        new = evaluate(fabric, q1, qd1, inputs)
-    return Proposal(q1, qd1, new, _accept(start, new, q1, qd1, h, safety))
+        new = evaluate(fabric, q1, qd1, later(inputs, h))
+    return Proposal(q1, qd1, new, _accept(start, new, q1, qd1, h, safety, tree.moving(inputs)))
 
 
-def _accept(start: Evaluation, new: Evaluation, q: Tensor, qd: Tensor, h: Tensor, safety: Safety) -> Tensor:
-    """(B,) bool: the proposal (q, qd) with its evaluation ``new`` passes the safe step's tests against ``start``."""
+def _accept(
+    start: Evaluation, new: Evaluation, q: Tensor, qd: Tensor, h: Tensor, safety: Safety, moving: bool = False
+) -> Tensor:
+    """(B,) bool: the proposal (q, qd) with its evaluation ``new`` passes the safe step's tests against ``start``
+    (with ``moving`` inputs without the energy test)."""
     eps = torch.finfo(q.dtype).eps
     finite = torch.isfinite(torch.cat([q, qd, new.qdd, new.energy[:, None], new.barriers], -1)).all(-1)
     inside = (new.barriers >= safety.fraction * start.barriers).all(-1)
+    if moving:
+        return finite & inside
     tol = (safety.energy_rate * h + 1e3 * eps) * (1 + start.energy.abs())
     # a barrier that starts approaching within the step switches its metric on (eq. 135): the step's velocity came
     # from the unswitched (finite) acceleration, and its energy weighted by the new metric is not a rise
@@ -204,7 +228,7 @@ def safe_step(
     """One safe step of ``fabric`` over ``dt`` (module docstring): (q, qd) at t + dt (B, n), the fabric's
     ``Evaluation`` there and the per-row ``StepReport``. ``first``: the evaluation at (q, qd) if known, e.g. the
     previous step's ``evaluation`` (checked otherwise: the start must be strictly inside every barrier)."""
-    B = q.shape[0]
+    B, moving = q.shape[0], tree.moving(inputs)
     start = evaluate(fabric, q, qd, inputs) if first is None else first
     left = torch.full((B,), float(dt), dtype=q.dtype, device=q.device)  # time still to integrate
     h = left.clone()
@@ -213,6 +237,11 @@ def safe_step(
     stalled = torch.zeros(B, dtype=torch.bool, device=q.device)
     streak = torch.ones_like(stalled)  # the last proposal was accepted
     smallest = float(dt) / 2**safety.max_halvings
+    overrun = None
+    if moving:  # a row that a moving obstacle reached in an earlier step is held where it is
+        overrun = ~(torch.isfinite(start.barriers) & (start.barriers > 0)).all(-1)
+        left = torch.where(overrun, torch.zeros_like(left), left)
+        qd = torch.where(overrun[:, None], torch.zeros_like(qd), qd)
     state = (q, qd, *start.fields())
     while True:
         running = left > 0
@@ -222,6 +251,8 @@ def safe_step(
         idx = torch.arange(B, device=q.device) if every else torch.nonzero(running).flatten()
         rows = [v if every else v[idx] for v in state]
         sub = inputs if every else {k: take_rows(v, idx, B) for k, v in inputs.items()}
+        if moving:  # each row's inputs at the time it has reached
+            sub = later(sub, float(dt) - left[idx])
         hh = h[idx]
         q1, qd1, new, ok = propose(fabric, rows[0], rows[1], hh, method, Evaluation(*rows[2:]), sub, safety)
         proposals = proposals.index_add(0, idx, torch.ones_like(idx))
@@ -240,11 +271,21 @@ def safe_step(
             state = (state[0], torch.where(stuck[:, None], torch.zeros_like(state[1]), state[1]), *state[2:])
     q, qd = state[0], state[1]
     end = Evaluation(*state[2:])
-    if bool(stalled.any()):  # the held rows' evaluation at rest (they are interior)
-        idx = torch.nonzero(stalled).flatten()
-        rest = evaluate(fabric, q[idx], qd[idx], {k: take_rows(v, idx, B) for k, v in inputs.items()})
+    held = stalled if overrun is None else stalled | overrun
+    if bool(held.any()):  # the held rows' evaluation at rest (interior, unless a moving obstacle reached them)
+        idx = torch.nonzero(held).flatten()
+        with unchecked() if moving else _nothing():
+            sub = later({k: take_rows(v, idx, B) for k, v in inputs.items()}, float(dt))
+            rest = evaluate(fabric, q[idx], qd[idx], sub)
         end = Evaluation(*(a.index_copy(0, idx, b) for a, b in zip(end.fields(), rest.fields(), strict=True)))
-    return SafeStep(q, qd, end, StepReport(substeps, rejected, stalled))
+        if moving:
+            overrun = overrun | ~(torch.isfinite(end.barriers) & (end.barriers > 0)).all(-1)
+    return SafeStep(q, qd, end, StepReport(substeps, rejected, stalled, overrun))
+
+
+@contextmanager
+def _nothing():
+    yield
 
 
 def _plain_step(accel: Accel, q: Tensor, qd: Tensor, dt: float, method: str, inputs: dict) -> tuple[Tensor, Tensor]:
@@ -298,7 +339,8 @@ def rollout(
     **inputs,
 ) -> tuple[Tensor, Tensor]:
     """Integrate ``steps`` steps (safe steps for a ``Fabric``, see ``step``); returns positions and velocities
-    (B, steps + 1, n), start included.
+    (B, steps + 1, n), start included. Moving ``inputs`` (obstacles, goals with velocities) are those at the start:
+    step k sees them k dt later.
 
     Differentiable end to end. Backprop memory grows with ``steps`` (every stage of every step is kept);
     ``checkpoint_every=k`` recomputes each block of k steps in the backward pass instead, storing
@@ -312,13 +354,14 @@ def rollout(
     _integrator(method)
     dt, safe = check_positive(dt, "dt"), isinstance(accel, Fabric)
 
-    def block(q: Tensor, qd: Tensor, k: int) -> tuple[Tensor, Tensor]:
+    def block(q: Tensor, qd: Tensor, k: int, start: int) -> tuple[Tensor, Tensor]:
         qs, qds, first = [], [], None
-        for _ in range(k):
+        for i in range(start, start + k):
+            now = later(inputs, i * dt)  # moving obstacles and goals at the step's start
             if safe:
-                q, qd, first, _ = safe_step(accel, q, qd, dt, method, safety, first, **inputs)
+                q, qd, first, _ = safe_step(accel, q, qd, dt, method, safety, first, **now)
             else:
-                q, qd = _plain_step(accel, q, qd, dt, method, inputs)
+                q, qd = _plain_step(accel, q, qd, dt, method, now)
             qs.append(q)
             qds.append(qd)
         return torch.stack(qs, 1), torch.stack(qds, 1)
@@ -327,9 +370,9 @@ def rollout(
     while done < steps:
         k = steps - done if checkpoint_every == 0 else min(checkpoint_every, steps - done)
         if checkpoint_every and torch.is_grad_enabled():
-            bq, bqd = checkpoint(block, q, qd, k, use_reentrant=False)
+            bq, bqd = checkpoint(block, q, qd, k, done, use_reentrant=False)
         else:
-            bq, bqd = block(q, qd, k)
+            bq, bqd = block(q, qd, k, done)
         qs.append(bq)
         qds.append(bqd)
         q, qd, done = bq[:, -1], bqd[:, -1], done + k

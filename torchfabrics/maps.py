@@ -16,6 +16,7 @@ import torch
 from torch import Tensor, nn
 from torch.func import jvp, vmap
 
+from . import tree
 from .jacobian import DenseJacobian, IdentityJacobian, Linearization, chain, full_metric
 from .spec import mv
 
@@ -151,7 +152,14 @@ def check_map(map: TaskMap, q: Tensor, qd: Tensor, rtol: float = 1e-7, atol: flo
     For authors of maps that override ``linearize`` (the shipped maps are tested with it).
     """
     ours = linearize(map, q, qd, **inputs)
-    x, J, Jdqd = autograd_jacobians(lambda q_: map(q_, **{k: inputs[k] for k in map.inputs}), q, qd)
+    own = {k: inputs[k] for k in map.inputs}
+    x, J, Jdqd = autograd_jacobians(lambda q_: map(q_, **own), q, qd)
+    xd = mv(J, qd)
+    if tree.moving(own):  # the total time derivatives along the motion of the state and of the inputs
+        t0, one = q.new_zeros(()), q.new_ones(())
+        path = lambda t: map(q + t * qd, **tree.advance(own, t))  # noqa: E731
+        xd = jvp(path, (t0,), (one,))[1]
+        Jdqd = jvp(lambda t: jvp(path, (t,), (one,))[1], (t0,), (one,))[1]
     gen = torch.Generator().manual_seed(0)
     B, m = x.shape
     G = torch.rand(B, m, generator=gen, dtype=q.dtype).to(q.device) + 0.5
@@ -160,7 +168,7 @@ def check_map(map: TaskMap, q: Tensor, qd: Tensor, rtol: float = 1e-7, atol: flo
     pulled = ours.J.pull(G, F)
     pairs = {
         "x": (ours.x, x),
-        "xd": (ours.xd, mv(J, qd)),
+        "xd": (ours.xd, xd),
         "Jdqd": (ours.Jdqd, Jdqd),
         "J": (ours.J.dense(), J),
         "J v": (ours.J.apply(v), mv(J, v)),

@@ -18,15 +18,15 @@ from .checks import check_int, check_numbers, check_positive
 from .components import (
     AxesOffset,
     BarrierLeaf,
-    BarrierPotential,
     BaseInertia,
     FloorAvoidance,
     GoalOffset,
     JointLimits,
+    ObstacleAvoidance,
     RedundancyResolution,
+    RestBarrier,
     SegmentObstacles,
     SelfCollision,
-    SphereObstacles,
     attractor,
 )
 from .fabric import Damping, Fabric, Forcing, SpeedControl
@@ -113,8 +113,11 @@ class ReachingFabric:
     damping_radius: float = 0.15  # m
     speed: float = 1.5  # joint-space speed control (rad/s)
     rest_barrier: float = 0.0  # a1 of ``rest_barriers`` on limits, obstacles and self-collision pairs
+    activation: float | None = 0.3  # m: obstacle and self-collision barriers are exactly zero beyond it (None: never)
 
     def __post_init__(self) -> None:
+        if self.activation is not None:
+            check_positive(self.activation, "activation")
         positive = ("base_inertia", "posture_weight", "attractor_gain", "attractor_sharpness", "attractor_near_weight")
         positive += ("attractor_weight_rate", "orientation_gain", "orientation_length", "barrier_lam")
         _check(self, (*positive, "damping_minimum", "damping_rate", "speed"))
@@ -136,6 +139,7 @@ class ReachingFabric:
             orientation_length=self.orientation_length * s,
             damping_rate=self.damping_rate / s,
             damping_radius=self.damping_radius * s,
+            activation=None if self.activation is None else self.activation * s,
         )
 
 
@@ -153,7 +157,7 @@ def point_mass_fabric(config: PointMassFabric = PointMassFabric(), gain_input: s
         forcing = Forcing(forcing.map, forcing.potential, gain_input=gain_input)
     barrier = {"gain": c.barrier_gain, "lam": c.barrier_lam}
     limits = JointLimits([-c.limit] * 2, [c.limit] * 2, **barrier)
-    obstacles = SphereObstacles(dim=2, **barrier)
+    obstacles = ObstacleAvoidance(dim=2, **barrier)
     forcing = [forcing, *rest_barriers([limits, obstacles], c.rest_barrier)]
     speed = None if c.speed is None else SpeedControl(speed=c.speed)
     return Fabric([BaseInertia(), limits, obstacles, leaf], forcing, _damping(c, goal), speed)
@@ -246,10 +250,11 @@ def reaching_fabric(
         leaves, forces = [*leaves, turn_leaf], [*forces, turn_forcing]
     points = robot.collision_points() if points is None and robot.spheres is not None else points
     if obstacles:
-        barriers.append(SphereObstacles(points, dim=3, radii=robot.sphere_radii, lam=c.barrier_lam))
+        radii, near = robot.sphere_radii, c.activation
+        barriers.append(ObstacleAvoidance(points, dim=3, radii=radii, activation=near, lam=c.barrier_lam))
     if self_collision and len(robot.self_collision_pairs):
         pairs = robot.self_collision_pairs
-        barriers.append(SelfCollision(points, robot.sphere_radii, pairs, lam=c.barrier_lam))
+        barriers.append(SelfCollision(points, robot.sphere_radii, pairs, activation=c.activation, lam=c.barrier_lam))
     forces += rest_barriers(barriers, c.rest_barrier)
     return Fabric([*leaves, *barriers[1:]], forces, _damping(c, goal), SpeedControl(speed=c.speed))
 
@@ -280,7 +285,7 @@ def rest_barriers(leaves: list[BarrierLeaf], a1: float) -> list[Forcing]:
     """
     if check_positive(a1, "rest_barrier", allow_zero=True) == 0:
         return []
-    return [Forcing(leaf.map, BarrierPotential(a1=a1, a2=0.0)) for leaf in leaves]
+    return [RestBarrier(leaf, a1) for leaf in leaves]
 
 
 def _damping(config, goal: TaskMap) -> Damping:

@@ -4,6 +4,8 @@ acceleration-based attractor potential and its priority metric (Sec. 9.3, eq. 12
 
 from __future__ import annotations
 
+from dataclasses import dataclass
+
 import numpy as np
 import torch
 from torch import Tensor
@@ -16,12 +18,47 @@ from ..jacobian import ConstantJacobian, IdentityJacobian, Linearization
 from ..maps import Context, TaskMap
 from ..ops import norm, sq_norm, tanh_switch
 from ..potential import Potential
+from ..tree import rebuild
 
 _NODES, _WEIGHTS = np.polynomial.legendre.leggauss(64)  # Gauss-Legendre on [-1, 1]
 
 
+@dataclass(frozen=True)
+class Goal:
+    """A goal that moves (trajectory following): ``position`` (B, d) and optional ``velocity`` and ``acceleration``
+    (B, d), so that goal(t) = position + velocity t + acceleration t^2 / 2. Pass it where a goal tensor goes
+    (``GoalOffset``'s input): the attractor then acts on the relative offset (a dynamic fabric, ``torchfabrics.fabric``)
+    and converges to the moving goal (Spahn et al., Lemma IV.11)."""
+
+    position: Tensor
+    velocity: Tensor | None = None
+    acceleration: Tensor | None = None
+
+    def __post_init__(self) -> None:
+        p = check_tensor(self.position, "goal.position", ("B", "d"))
+        for name in ("velocity", "acceleration"):
+            if getattr(self, name) is not None:
+                check_tensor(getattr(self, name), f"goal.{name}", tuple(p.shape), like=p)
+
+    @property
+    def moving(self) -> bool:
+        return self.velocity is not None or self.acceleration is not None
+
+    def at(self, dt) -> Goal:
+        """The goal ``dt`` later (s; a float or a (B,) tensor, one time per row)."""
+        if not self.moving:
+            return self
+        t = torch.as_tensor(dt, dtype=self.position.dtype, device=self.position.device)
+        t = t.view(-1, 1) if t.ndim else t
+        v = torch.zeros_like(self.position) if self.velocity is None else self.velocity
+        a = self.acceleration
+        position = self.position + v * t + (0.0 if a is None else 0.5 * a * t * t)
+        return rebuild(self, position=position, velocity=v if a is None else v + a * t)
+
+
 class GoalOffset(TaskMap):
-    """x = y - goal (eq. 123) with y (B, d) the task-space point and the input ``goal`` (B, d).
+    """x = y - goal (eq. 123) with y (B, d) the task-space point and the input ``goal``: a tensor (B, d) or a moving
+    ``Goal`` (then xd = yd - goal velocity and Jdot qd = -goal acceleration: relative coordinates).
 
     For an end-effector goal compose with a forward-kinematics map: ``GoalOffset() @ ee_map``.
     ``name`` renames the input (two goals in one fabric need two names).
@@ -33,15 +70,28 @@ class GoalOffset(TaskMap):
             raise TypeError(f"name must be an input name (a Python identifier); got {name!r}")
         self.inputs = (name,)
 
-    def forward(self, y: Tensor, **inputs: Tensor) -> Tensor:
+    def _goal(self, y: Tensor, inputs: dict) -> Tensor | Goal:
+        name, goal = self.inputs[0], inputs[self.inputs[0]]
+        if isinstance(goal, Goal):
+            check_tensor(goal.position, f"{name}.position", tuple(y.shape), like=y)
+            return goal
+        return check_tensor(goal, name, tuple(y.shape), like=y)
+
+    def forward(self, y: Tensor, **inputs) -> Tensor:
         """x = y - goal (B, d)."""
-        goal = check_tensor(inputs[self.inputs[0]], self.inputs[0], tuple(y.shape), like=y)
-        return y - goal
+        goal = self._goal(y, inputs)
+        return y - (goal.position if isinstance(goal, Goal) else goal)
 
     def linearize(self, ctx: Context) -> Linearization:
         """J = I: the goal offset adds no tree edge."""
-        x = self(ctx.q, **ctx.inputs_of(self))
-        return Linearization(x, ctx.qd, torch.zeros_like(x), IdentityJacobian(x))
+        goal = self._goal(ctx.q, ctx.inputs_of(self))
+        if not isinstance(goal, Goal):
+            x = ctx.q - goal
+            return Linearization(x, ctx.qd, torch.zeros_like(x), IdentityJacobian(x))
+        x = ctx.q - goal.position
+        xd = ctx.qd if goal.velocity is None else ctx.qd - goal.velocity
+        curv = torch.zeros_like(x) if goal.acceleration is None else -goal.acceleration
+        return Linearization(x, xd, curv, IdentityJacobian(x))
 
 
 class AxesOffset(TaskMap):

@@ -13,6 +13,14 @@ potential, Def. 4.3: psi >= psi_min), every leaf energy is >= 0, so 1/2 g(x) xd^
 He(0) + psi(0) - psi_min while approaching. Then |xd| <= x sqrt(2 E / (lam edge)) and
 x(t) >= x(0) exp(-t sqrt(2 E / (lam edge))) > 0 for every finite t (with the paper's g, |xd| <=
 sqrt(2 E x / lam) lets x reach 0 by t = sqrt(2 lam x(0) / E)). Receding phases (s = 0) only raise x.
+
+What is near, not what exists (``activation``, metres). A barrier on a ``DistanceMap`` (x = d / length, d the surface
+distance in metres) may take an activation distance a: its energy, geometry force and rest potential are multiplied
+by a switch w(d) that is 1 for d <= a / 2, 0 for d >= a and a quintic blend between (C^2). Le_k = 1/2 w s g xd^2 is a
+(switched) energy like eq. 135's; near contact (d <= a / 2) it is the complete barrier unchanged, so the argument
+above holds as it stands: the boundary still lies at infinite metric distance. Beyond a every row is exactly zero, so
+the map evaluates only the rows within a (``ObstacleDistance``, ``SelfCollisionDistance``): the result equals the
+dense evaluation to rounding, and far obstacles neither cost nor push.
 """
 
 from __future__ import annotations
@@ -23,9 +31,9 @@ from torch import Tensor
 
 from ..checks import check_positive
 from ..energy import DiagonalRiemannian
-from ..fabric import Leaf
+from ..fabric import Forcing, ForcingTerms, Leaf, LeafTerms
 from ..geometry import PotentialGeometry
-from ..maps import TaskMap
+from ..maps import Context, TaskMap
 from ..ops import approach_switch
 from ..potential import Potential
 
@@ -79,8 +87,62 @@ class BarrierEnergy(DiagonalRiemannian):
         return g, 0.5 * dg * xd * xd, (0.5 * g * xd * xd).sum(-1)
 
 
+def activation_switch(d: Tensor, activation: float) -> tuple[Tensor, Tensor]:
+    """w(d) and dw/dd (...) for distances d (m): 1 for d <= a / 2, 0 for d >= a, 1 - (10 t^3 - 15 t^4 + 6 t^5) with
+    t = (d - a / 2) / (a / 2) between (C^2)."""
+    half = 0.5 * activation
+    t = ((d - half) / half).clamp(0.0, 1.0)
+    t2 = t * t
+    w = 1 - t2 * t * (10 - 15 * t + 6 * t2)
+    dw = -30 * t2 * (1 - t) * (1 - t) / half
+    return w, dw
+
+
+class DistanceMap(TaskMap):
+    """A task map to scaled surface distances x = d / length (d in metres, > 0 while apart): what barrier leaves with
+    an activation distance act on. ``activation`` (m; None: no activation, every row, as the paper's barriers).
+
+    Subclasses implement ``rows(ctx) -> DistanceRows`` (once per context: ``ctx.shared``); ``linearize`` returns its
+    rows: with an activation distance, only those that may lie within it, so their number varies per call. The
+    fixed-layout ``report`` (distances, rates and row energies of every slot) is what the safe step compares between
+    states."""
+
+    activation: float | None = None
+
+    def rows(self, ctx: Context) -> DistanceRows:
+        raise NotImplementedError
+
+    def linearize(self, ctx: Context):
+        return self.rows(ctx).linearization
+
+    def lengths(self, ctx: Context) -> Tensor:
+        """(B, m) metres per unit x of ``linearize``'s rows."""
+        return self.rows(ctx).lengths
+
+    def report(self, ctx: Context, energies: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        """The barrier distances, rates and energies in this map's fixed layout, (B, R) each, from the rows'
+        energies (B, m)."""
+        return self.rows(ctx).report(energies)
+
+
+class DistanceRows:
+    """A ``DistanceMap``'s evaluation: its ``linearization`` (the rows it evaluates), their ``lengths`` (B, m) (m per
+    unit x) and ``report(energies)``: the fixed layout. The default layout is the rows themselves."""
+
+    def __init__(self, linearization, lengths: Tensor, report=None):
+        self.linearization, self.lengths = linearization, lengths
+        self._report = report
+
+    def report(self, energies: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        if self._report is not None:
+            return self._report(energies)
+        return self.linearization.x, self.linearization.xd, energies
+
+
 class BarrierLeaf(Leaf):
-    """A leaf group of barriers on the distances ``map`` (B, m) produces; all must stay > 0."""
+    """A leaf group of barriers on the distances ``map`` (B, m) produces; all must stay > 0.
+
+    On a ``DistanceMap`` with an ``activation`` distance the leaf is switched off beyond it (module docstring)."""
 
     barrier = True
 
@@ -99,3 +161,54 @@ class BarrierLeaf(Leaf):
         potential = BarrierPotential(a1, a2, a3, a4)
         energy = BarrierEnergy(lam, metric, edge)
         super().__init__(map, energy, PotentialGeometry(potential, check_positive(gain, "gain")))
+
+    @property
+    def activation(self) -> float | None:
+        """The map's activation distance (m), or None."""
+        return getattr(self.map, "activation", None)
+
+    def switch(self, ctx: Context, x: Tensor) -> tuple[Tensor, Tensor] | None:
+        """The activation switch w and dw/dx (B, m) of the rows x, or None without an activation distance."""
+        if self.activation is None:
+            return None
+        lengths = self.map.lengths(ctx)
+        w, dw = activation_switch(x * lengths, self.activation)
+        return w, dw * lengths
+
+    def terms(self, ctx: Context) -> LeafTerms:
+        if self.activation is None:
+            return super().terms(ctx)
+        x, xd, Jdqd, J = ctx(self.map)
+        w, dw = self.switch(ctx, x)
+        g, fe, _ = self.energy.terms(x, xd)  # s g, 1/2 s g' xd^2
+        # Le = 1/2 w s g xd^2: metric w s g, force 1/2 (w s g)' xd^2, energy w Le
+        Me = w * g
+        fe = w * fe + 0.5 * dw * g * xd * xd
+        He = (0.5 * Me * xd * xd).sum(-1)
+        h2 = self.geometry(x, xd)
+        Mk = Me * Jdqd
+        return LeafTerms(J, Me, Me * h2 + Mk, fe + Mk, He)
+
+    def report(self, ctx: Context, metric: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+        if not isinstance(self.map, DistanceMap):
+            return super().report(ctx, metric)
+        lin = ctx(self.map)
+        return self.map.report(ctx, 0.5 * lin.xd * metric * lin.xd)
+
+
+class RestBarrier(Forcing):
+    """A fixed repulsive potential psi = a1 / x^2 on a barrier leaf's distances (eq. 133's first term), switched off
+    beyond the leaf's activation distance as the leaf is (``presets.rest_barriers``)."""
+
+    def __init__(self, leaf: BarrierLeaf, a1: float):
+        super().__init__(leaf.map, BarrierPotential(a1=a1, a2=0.0))
+        self.leaf = [leaf]  # a plain list: the leaf is the fabric's module, not this term's
+
+    def terms(self, ctx: Context, value: bool = False) -> ForcingTerms:
+        switch = self.leaf[0].switch(ctx, ctx(self.map).x)
+        if switch is None:
+            return super().terms(ctx, value)
+        x, _, _, J = ctx(self.map)
+        w, dw = switch
+        psi = self.potential(x)
+        return ForcingTerms(J, w * self.potential.gradient(x) + dw * psi, (w * psi).sum(-1) if value else None)

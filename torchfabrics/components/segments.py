@@ -26,7 +26,7 @@ from ..checks import data_checks
 from ..jacobian import DenseJacobian, Linearization
 from ..maps import Context, TaskMap, linearize
 from .barrier import BarrierLeaf
-from .obstacles import Spheres
+from .shapes import Spheres
 
 
 def closest_on_segments(a: Tensor, b: Tensor, centers: Tensor) -> tuple[Tensor, Tensor]:

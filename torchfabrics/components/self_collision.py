@@ -5,21 +5,25 @@ from __future__ import annotations
 import torch
 from torch import Tensor
 
-from ..checks import check_array, check_instance, check_int, data_checks
+from ..checks import check_array, check_instance, check_int, check_positive, data_checks
 from ..jacobian import DenseJacobian, Linearization
 from ..maps import Context, TaskMap, linearize
-from .barrier import BarrierLeaf
+from .barrier import BarrierLeaf, DistanceMap, DistanceRows
 
 
-class SelfCollisionDistance(TaskMap):
+class SelfCollisionDistance(DistanceMap):
     """x_c = |y_i - y_j| / (r_i + r_j) - 1 for the C sphere pairs (i, j) = ``pairs[c]``: (B, C).
 
     ``points`` maps q to the S sphere centers (B, dim * S) (e.g. ``robot.collision_points()``), ``radii`` (S,)
     and ``pairs`` (C, 2) index them. x > 0 while the spheres are apart; raises if a pair touches (x <= 0).
     Analytic J and Jdot qd through the points map.
+
+    ``activation`` (m): only the pairs whose surfaces are within it are evaluated (per state, as many as the most
+    crowded row needs; all of them when compiling), the switched barrier being exactly zero beyond it
+    (``BarrierLeaf``); the safe step's report keeps every pair (x, xd of all C pairs: a few operations each).
     """
 
-    def __init__(self, points: TaskMap, radii, pairs, dim: int = 3):
+    def __init__(self, points: TaskMap, radii, pairs, dim: int = 3, activation: float | None = None):
         super().__init__()
         check_instance(points, "points", TaskMap)
         dim = check_int(dim, "dim", 1)
@@ -38,12 +42,67 @@ class SelfCollisionDistance(TaskMap):
         self.register_buffer("pairs", pairs)
         self.register_buffer("scale", 1 / (radii[pairs[:, 0]] + radii[pairs[:, 1]]))  # (C,) 1 / (r_i + r_j)
         self.S = S
+        self.activation = None if activation is None else check_positive(activation, "activation")
 
     def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
-        """x (B, C)."""
+        """x (B, m)."""
         return linearize(self, q, torch.zeros_like(q), **inputs).x
 
-    def linearize(self, ctx: Context) -> Linearization:
+    def rows(self, ctx: Context) -> DistanceRows:
+        return ctx.shared(self, lambda: self._rows(ctx), "rows")
+
+    def _rows(self, ctx: Context) -> DistanceRows:
+        if self.activation is None:
+            lin = self._dense(ctx)
+            return DistanceRows(lin, (1 / self.scale.to(lin.x)).expand_as(lin.x))
+        return self._near(ctx)
+
+    def _near(self, ctx: Context) -> DistanceRows:
+        """The rows of the pairs within the activation distance (``activation``), and every pair's report."""
+        y, yd, Jydqd, Jy = ctx(self.points)
+        B, n, d = y.shape[0], ctx.q.shape[-1], self.dim
+        if y.shape[-1] != d * self.S:
+            raise ValueError(f"points gave {y.shape[-1]} coordinates; expected dim * S = {d * self.S}")
+        i, j = self.pairs[:, 0], self.pairs[:, 1]
+        scale = self.scale.to(y)[:, None]  # (C, 1)
+        Z = torch.stack([y, yd]).view(2, B, self.S, d).permute(0, 3, 2, 1).contiguous()  # (2, d, S, B)
+        diff, vel = Z.index_select(2, i) - Z.index_select(2, j)  # (d, C, B) each
+        rho = torch.sqrt((diff * diff).sum(0))  # (C, B)
+        x_all = rho * scale - 1
+        if data_checks() and not bool((x_all > 0).all()):
+            bad = torch.nonzero((x_all <= 0).any(0)).flatten()[:8].tolist()
+            raise ValueError(f"self-collision: a sphere pair touches or overlaps at batch entries {bad}")
+        xd_all = (diff * vel).sum(0) / rho * scale  # (C, B)
+        gap = (x_all / scale).T  # (B, C) m
+        near = gap < self.activation
+        C = len(i) if torch.compiler.is_compiling() else (int(near.sum(-1).max()) if near.numel() else 0)
+        pick = torch.topk(-gap, C, dim=-1).indices  # (B, C'): each row's nearest pairs
+        live = torch.take_along_dim(near, pick, 1)  # (B, C')
+        Yp = torch.stack([y, yd, Jydqd]).view(3, B, self.S, d)  # (3, B, S, d)
+        a, b = i[pick], j[pick]  # (B, C') sphere indices
+        take = lambda k: torch.take_along_dim(Yp, k[None, :, :, None], 2).permute(0, 3, 1, 2)  # noqa: E731 (3,d,B,C')
+        (ya, va, ca), (yb, vb, cb) = take(a), take(b)
+        dif, dv, dc = ya - yb, va - vb, ca - cb  # (d, B, C')
+        sc = self.scale.to(y)[pick]  # (B, C')
+        r = torch.sqrt((dif * dif).sum(0))
+        x = torch.where(live, r * sc - 1, 2 * self.activation * sc)  # beyond the activation distance where not live
+        u = dif * (live * sc / r)  # (d, B, C')
+        uv = (u * dv).sum(0)
+        Jdqd = torch.where(live, ((dv * dv).sum(0) * sc * sc - uv * uv) / (r * sc) + (u * dc).sum(0), 0.0)
+        if hasattr(self.points, "projected"):
+            J = self.points.projected(ctx, ya, u, a, b)  # (B, C', n)
+        else:
+            Jd = Jy.dense().view(B, self.S, d, n)
+            dJ = torch.take_along_dim(Jd, a[..., None, None], 1) - torch.take_along_dim(Jd, b[..., None, None], 1)
+            J = torch.einsum("dbc,bcdn->bcn", u, dJ)
+        lin = Linearization(x, uv, Jdqd, DenseJacobian(J))
+
+        def report(energies: Tensor) -> tuple[Tensor, Tensor, Tensor]:
+            return x_all.T, xd_all.T, torch.zeros_like(gap).scatter_add(1, pick, energies)
+
+        return DistanceRows(lin, 1 / sc, report)
+
+    def _dense(self, ctx: Context) -> Linearization:
         y, yd, Jydqd, Jy = ctx(self.points)  # (B, dS) each and the points' Jacobian
         B, n, d = y.shape[0], ctx.q.shape[-1], self.dim
         if y.shape[-1] != d * self.S:
@@ -86,7 +145,8 @@ def _pairs(pairs) -> torch.Tensor:
 
 
 class SelfCollision(BarrierLeaf):
-    """Self-collision avoidance for the sphere ``pairs`` of a robot (barrier parameters as ``BarrierLeaf``)."""
+    """Self-collision avoidance for the sphere ``pairs`` of a robot (barrier parameters as ``BarrierLeaf``;
+    ``activation`` as ``SelfCollisionDistance``)."""
 
-    def __init__(self, points: TaskMap, radii, pairs, dim: int = 3, **barrier):
-        super().__init__(SelfCollisionDistance(points, radii, pairs, dim), **barrier)
+    def __init__(self, points: TaskMap, radii, pairs, dim: int = 3, activation: float | None = None, **barrier):
+        super().__init__(SelfCollisionDistance(points, radii, pairs, dim, activation), **barrier)

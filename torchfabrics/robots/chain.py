@@ -192,6 +192,12 @@ class LinkPoints(TaskMap):
             joint_mask=mask.double(),  # (P, n)
         )
 
+    @property
+    def frames(self) -> Tensor:
+        """(P,) int64: each point's joint frame (0: the base, which no joint moves); points on one frame move
+        together."""
+        return self._k._master["frames"]
+
     def forward(self, q: Tensor) -> Tensor:
         """The points (B, 3P)."""
         return self._positions(self.chain._frames(q), self._k.like(q)).permute(2, 0, 1).flatten(1)
@@ -212,8 +218,9 @@ class LinkPoints(TaskMap):
         J: u^T (a_j x y + b_j) = [y x u; u] . [a_j; b_j]. ``y`` (3, B, R) are the points' positions and ``u``
         (3, B, R) the directions, component-major.
 
-        With ``minus`` (R,) the rows are u_r^T (J_p - J_m) for the point pairs (p, m); u_r must be parallel to
-        y_p - y_m (a distance direction), so the joints that move both points cancel and y_p x u_r = y_m x u_r.
+        ``index`` (and ``minus``) may be (B, R): per row. With ``minus`` the rows are u_r^T (J_p - J_m) for the point
+        pairs (p, m); u_r must be parallel to y_p - y_m (a distance direction), so the joints that move both points
+        cancel and y_p x u_r = y_m x u_r.
         """
         k, twists = self._k.like(ctx.q), self._motion(ctx).twists  # (B, 6, n)
         mask = k.joint_mask[index] if minus is None else k.joint_mask[index] - k.joint_mask[minus]  # (R, n)
