@@ -207,7 +207,7 @@ def test_panda_fabric_tree_equals_star():
     """The full Panda reaching fabric (limits, posture, TCP attractor, sphere obstacles with a masked slot,
     self-collision) and a random Riemannian leaf on a composed map."""
     robot, q, qd, spheres = panda_case()
-    fabric = presets.panda_fabric(robot)
+    fabric = presets.panda_fabric(robot, presets.ReachingFabric(activation=None))  # the star sums unswitched leaves
     g = torch.Generator().manual_seed(6)
     extra = tf.Leaf(SineMap(3, 4, g) @ robot.end_effector(), SineMetric(4, g))
     fabric = tf.Fabric([*fabric.leaves, extra], list(fabric.forcing), fabric.damping, fabric.speed)

@@ -17,8 +17,9 @@ process compile faster (bench/bench_compile.py).
 
 ``export(fabric, path, q, qd, **inputs)`` writes an AOTInductor package (``.pt2``) that a control loop loads with
 ``load_exported(path)`` (or ``torch._inductor.aoti_load_package``) and calls without Python fabric code or
-recompiling: ``(q, qd, *inputs) -> (qdd, ok)``, the inputs flattened in ``fabric.inputs`` order (a ``Spheres``
-as centers, radii, mask).
+recompiling: ``(q, qd, *inputs) -> (qdd, ok)``, the inputs flattened in ``fabric.inputs`` order by
+``torchfabrics.tree.flatten`` (an obstacle set field by field, its None fields left out; a tuple of sets set by set).
+Obstacle sets are padded: a change in how many slots are active changes no shape and recompiles nothing.
 """
 
 from __future__ import annotations
@@ -32,6 +33,7 @@ from pathlib import Path
 import torch
 from torch import Tensor, nn
 
+from . import tree
 from .checks import check_inputs, check_state, unchecked
 from .fabric import Fabric, FabricInfo, broadcast_inputs
 from .spec import NEAR_SINGULAR, condition_estimate
@@ -42,20 +44,8 @@ _LOG = logging.getLogger(__name__)
 
 
 def _flatten(fabric: Fabric, inputs: dict) -> list[Tensor]:
-    """The inputs as a flat list of tensors, in ``fabric.inputs`` order (a dataclass field by field; a missing mask
-    as all True)."""
-    flat = []
-    for name in fabric.inputs:
-        value = inputs[name]
-        if isinstance(value, Tensor):
-            flat.append(value)
-            continue
-        for field in dataclasses.fields(value):
-            part = getattr(value, field.name)
-            if part is None and field.name == "mask":
-                part = torch.ones(value.radii.shape, dtype=torch.bool, device=value.radii.device)
-            flat.append(part)
-    return flat
+    """The inputs as a flat list of tensors, in ``fabric.inputs`` order (``tree.flatten``)."""
+    return tree.flatten([inputs[name] for name in fabric.inputs])[0]
 
 
 class _Flat(nn.Module):
@@ -66,19 +56,11 @@ class _Flat(nn.Module):
     def __init__(self, fabric: Fabric, like: dict, info: bool):
         super().__init__()
         self.fabric, self.info = fabric, info
-        self.layout = [
-            (k, type(v), None if isinstance(v, Tensor) else [f.name for f in dataclasses.fields(v)])
-            for k, v in ((k, like[k]) for k in fabric.inputs)
-        ]
+        self.spec = tree.flatten([like[k] for k in fabric.inputs])[1]
         self.gains = [t.gain_input for t in fabric.forcing if t.gain_input is not None]
 
     def forward(self, q: Tensor, qd: Tensor, *flat: Tensor):
-        inputs, i = {}, 0
-        for name, kind, fields in self.layout:
-            if fields is None:
-                inputs[name], i = flat[i], i + 1
-            else:
-                inputs[name], i = kind(**dict(zip(fields, flat[i : i + len(fields)], strict=True))), i + len(fields)
+        inputs = dict(zip(self.fabric.inputs, tree.unflatten(self.spec, list(flat)), strict=True))
         qdd, info = self.fabric(q, qd, return_info=True, **inputs)
         limit = NEAR_SINGULAR / torch.finfo(q.dtype).eps
         ok = torch.isfinite(torch.cat([q, qd, qdd], -1)).all(-1) & (info.barriers > 0).all(-1)
@@ -118,7 +100,8 @@ class CompiledFabric:
         with unchecked():  # shapes, dtypes and names here; the values in the graph's ok flag
             q, qd = check_state(q, qd)
             check_inputs(inputs, self._names, "CompiledFabric")
-            args = [t.contiguous() for t in (q, qd, *_flatten(self.fabric, broadcast_inputs(inputs, q.shape[0])))]
+            leaves, spec = tree.flatten([broadcast_inputs(inputs, q.shape[0])[k] for k in self.fabric.inputs])
+            args = [t.contiguous() for t in (q, qd, *leaves)]
         # everything a graph depends on besides the batch size: each key has its own graph and torch.compile cache
         # (one entry), so its guards need not run (skip_guard_eval_unsafe below)
         key = (
@@ -126,6 +109,7 @@ class CompiledFabric:
             torch.is_grad_enabled(),
             q.shape[0] == 1,
             q.device,
+            spec,
             *((t.dtype, t.shape[1:], t.requires_grad) for t in args),
         )
         graph = self._graphs.get(key)

@@ -18,12 +18,16 @@ rate -(beta - alpha_ex + alpha_Le) qd^T M qd, so the forced system comes to rest
 Dynamic fabrics (Spahn et al., "Dynamic Optimization Fabrics", 2023). An input that moves (an obstacle set with
 velocities, a ``Goal`` with a velocity) makes a map time dependent, x = phi(q, t): its rate xd = J qd + d_t phi is the
 *relative* rate and its curvature term carries the reference's acceleration (the pulled-back force gains -M x~dd),
-so each leaf acts in relative coordinates. The root then energizes and damps the relative velocity
-v = M^-1 u, u = sum J_i^T Me_i xd_i (the metric-weighted joint velocity that makes every leaf's relative rate; v =
-qd when nothing moves): with dHe/dt = u . qdd + sum_i xd_i . f_e,i, alpha_Le makes qdd = -h + alpha_Le v conserve
-He = sum_i He_i(x_i, xd_i), and qdd = -h - M^-1 d_q psi + (alpha_ex - beta) v. When every leaf and the potential are
-relative to one moving frame, He + psi decreases at -(beta - alpha_ex + alpha_Le) v^T M v there (Spahn et al.,
-Prop. IV.4 and Lemma IV.11: convergence to a moving goal); a robot at rest moves away from an obstacle coming at it.
+so each leaf's metric, geometry and forces act in relative coordinates. The root energizes and damps the relative
+velocity v = M^-1 u, u = sum J_i^T Me_i xd_i~, where xd_i~ is a leaf's relative rate, except for barrier leaves,
+whose rate counts as the robot's own J_i qd (v = qd when no goal moves): with dHe/dt = u . qdd + sum_i xd_i~ . f_e,i,
+alpha_Le makes qdd = -h + alpha_Le v conserve He = sum_i He_i(x_i, xd_i~), and qdd = -h - M^-1 d_q psi +
+(alpha_ex - beta) v. So when every leaf and the potential are relative to one moving goal, He + psi decreases at
+-(beta - alpha_ex + alpha_Le) v^T M v in its frame (Spahn et al., Prop. IV.4 and Lemma IV.11: convergence to a moving
+goal). A moving obstacle is a moving boundary: its barrier's metric switch, geometry and curvature see the approach
+(a robot at rest moves away from an obstacle coming at it), but the energy it brings is not conserved: it does
+work on the fabric (energizing relative to it would divide its power by a metric that its activation switch takes to
+0: unbounded accelerations at the activation distance).
 """
 
 from __future__ import annotations
@@ -326,8 +330,8 @@ class Fabric(nn.Module):
             space = spaces.setdefault(id(leaf.map), [J, *empty])
             space[1:4] = add_metrics(space[1], Me), _add(space[2], fh), _add(space[3], fe)
             energies.append(He)
-            if moving:
-                xd = ctx(leaf.map).xd  # memoised: the evaluation terms() used
+            if moving:  # the rates the energization counts: relative, except a barrier's (the robot's own)
+                xd = J.apply(ctx.qd) if leaf.barrier else ctx(leaf.map).xd  # memoised: the evaluation terms() used
                 space[5] = _add(space[5], _times(Me, xd))
                 work = _add(work, (xd * fe).sum(-1))
             if value and leaf.barrier:

@@ -29,19 +29,25 @@ loop over rows), so the cost grows with the rows near a boundary, not with B.
 
 Moving obstacles and goals (inputs with velocities: a dynamic fabric, ``torchfabrics.fabric``). The inputs are those
 at the step's start; each proposal is evaluated with them moved to its own time (``tree.advance``: each obstacle
-predicted from its velocity and acceleration), and accepted iff it is finite and every barrier distance to the
-*moved* obstacles keeps its fraction; the energy test is left out (a moving obstacle or goal does work on the
-fabric: He + psi may rise). What holds: every state a step returns is outside every obstacle where they are at
+predicted from its velocity and acceleration), and accepted iff it is finite, every barrier distance to the *moved*
+obstacles keeps its fraction and, for a fabric with speed control, |qd| does not rise above the larger of its start
+value and ``Safety.speed_cap`` times the target speed (in continuous time speed control keeps d|qd|^2/dt <= 0 above
+the target, ``torchfabrics.fabric``; a stiff barrier's reaction to an obstacle coming at a robot at rest is then
+split instead of taken in one explosive step). The energy test is left out: a moving obstacle or goal does work on
+the fabric, so He + psi may rise. What holds: every state a step returns is outside every obstacle where it is at
 that time, by the same induction, as long as the robot can get away. What does not: an obstacle faster than the
 robot can retreat, or one that pins it against a limit or another obstacle, can reach it; the row's proposals then
 fail until it stalls, and if at the step's end (obstacles moved by dt) a barrier distance is <= 0 the row is
 *overrun*: held at rest where it was, reported per row (``StepReport.overrun``; the envs end the episode with its own
-reason), never raised; later steps hold it. ``rollout`` moves the inputs by dt after every step.
+reason), never raised; later steps hold it while the obstacle is on it. Only states at step ends are tested: an
+obstacle small and fast enough to cross a robot point within one step is not seen. ``rollout`` moves the inputs by
+dt after every step.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -104,12 +110,15 @@ class Safety:
 
     fraction: each barrier distance keeps at least this share of itself per step, in (0, 1).
     energy_rate: allowed relative rise of He + psi per second of a step (the integrator's error), >= 0.
+    speed_cap: with moving inputs (whose work may raise the energy), a step may not take |qd| above the larger of the
+        start's and ``speed_cap`` times the fabric's speed-control target, > 0 (no cap without speed control).
     max_halvings: a row whose step would fall below dt / 2**max_halvings stalls.
     max_proposals: a row that has made this many proposals within one step stalls.
     """
 
     fraction: float = 0.5
     energy_rate: float = 0.01
+    speed_cap: float = 10.0
     max_halvings: int = 16
     max_proposals: int = 256
 
@@ -117,6 +126,7 @@ class Safety:
         if not 0.0 < float(self.fraction) < 1.0:
             raise ValueError(f"fraction must be in (0, 1); got {self.fraction!r}")
         check_positive(self.energy_rate, "energy_rate", allow_zero=True)
+        check_positive(self.speed_cap, "speed_cap")
         for name in ("max_halvings", "max_proposals"):
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, int) or v < 1:
@@ -189,25 +199,39 @@ def propose(
     with unchecked():
         q1, qd1 = _integrator(method)(fabric, q, qd, h[:, None], inputs, start.qdd)
         new = evaluate(fabric, q1, qd1, later(inputs, h))
-    return Proposal(q1, qd1, new, _accept(start, new, q1, qd1, h, safety, tree.moving(inputs)))
+    moving = qd if tree.moving(inputs) else None
+    speed = math.inf if fabric.speed is None else float(fabric.speed.speed)
+    return Proposal(q1, qd1, new, _accept(start, new, q1, qd1, h, safety, moving, speed))
 
 
 def _accept(
-    start: Evaluation, new: Evaluation, q: Tensor, qd: Tensor, h: Tensor, safety: Safety, moving: bool = False
+    start: Evaluation,
+    new: Evaluation,
+    q: Tensor,
+    qd: Tensor,
+    h: Tensor,
+    safety: Safety,
+    moving: Tensor | None = None,
+    speed: float = math.inf,
 ) -> Tensor:
-    """(B,) bool: the proposal (q, qd) with its evaluation ``new`` passes the safe step's tests against ``start``
-    (with ``moving`` inputs without the energy test)."""
+    """(B,) bool: the proposal (q, qd) with its evaluation ``new`` passes the safe step's tests against ``start``;
+    with moving inputs (``moving``: the start's velocities) the speed test replaces the energy test (``speed``: the
+    fabric's speed-control target)."""
     eps = torch.finfo(q.dtype).eps
     finite = torch.isfinite(torch.cat([q, qd, new.qdd, new.energy[:, None], new.barriers], -1)).all(-1)
     inside = (new.barriers >= safety.fraction * start.barriers).all(-1)
-    if moving:
-        return finite & inside
+    if moving is not None:  # speed control keeps |qd| from rising above its target (module docstring); a step may not
+        return finite & inside & (_norm(qd) <= torch.clamp(_norm(moving), min=safety.speed_cap * speed))
     tol = (safety.energy_rate * h + 1e3 * eps) * (1 + start.energy.abs())
     # a barrier that starts approaching within the step switches its metric on (eq. 135): the step's velocity came
     # from the unswitched (finite) acceleration, and its energy weighted by the new metric is not a rise
     switched = (start.rates >= 0) & (new.rates < 0)
     energy = new.energy - (new.barrier_energies * switched).sum(-1)
     return finite & inside & (energy <= start.energy + tol)
+
+
+def _norm(v: Tensor) -> Tensor:
+    return torch.sqrt((v * v).sum(-1))
 
 
 def _pick(ok: Tensor, a: Tensor, b: Tensor) -> Tensor:
@@ -227,9 +251,13 @@ def safe_step(
 ) -> SafeStep:
     """One safe step of ``fabric`` over ``dt`` (module docstring): (q, qd) at t + dt (B, n), the fabric's
     ``Evaluation`` there and the per-row ``StepReport``. ``first``: the evaluation at (q, qd) if known, e.g. the
-    previous step's ``evaluation`` (checked otherwise: the start must be strictly inside every barrier)."""
+    previous step's ``evaluation`` (checked otherwise: the start must be strictly inside every barrier; with moving
+    inputs a row that an obstacle has reached is held and reported as overrun instead)."""
     B, moving = q.shape[0], tree.moving(inputs)
-    start = evaluate(fabric, q, qd, inputs) if first is None else first
+    if first is None:  # checked, except where a moving obstacle may have reached a row (held and reported)
+        with unchecked() if moving else _nothing():
+            first = evaluate(fabric, q, qd, inputs)
+    start = first
     left = torch.full((B,), float(dt), dtype=q.dtype, device=q.device)  # time still to integrate
     h = left.clone()
     substeps = torch.zeros(B, dtype=torch.int64, device=q.device)

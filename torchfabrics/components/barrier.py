@@ -119,6 +119,10 @@ class DistanceMap(TaskMap):
         """(B, m) metres per unit x of ``linearize``'s rows."""
         return self.rows(ctx).lengths
 
+    def weights(self, ctx: Context) -> Tensor | None:
+        """(B, m) priority factors of the rows (e.g. heavier for moving obstacles), or None (all 1)."""
+        return self.rows(ctx).weights
+
     def report(self, ctx: Context, energies: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """The barrier distances, rates and energies in this map's fixed layout, (B, R) each, from the rows'
         energies (B, m)."""
@@ -127,10 +131,11 @@ class DistanceMap(TaskMap):
 
 class DistanceRows:
     """A ``DistanceMap``'s evaluation: its ``linearization`` (the rows it evaluates), their ``lengths`` (B, m) (m per
-    unit x) and ``report(energies)``: the fixed layout. The default layout is the rows themselves."""
+    unit x), optional ``weights`` (B, m) (priority factors the barrier multiplies its terms by; None: 1) and
+    ``report(energies)``: the fixed layout. The default layout is the rows themselves."""
 
-    def __init__(self, linearization, lengths: Tensor, report=None):
-        self.linearization, self.lengths = linearization, lengths
+    def __init__(self, linearization, lengths: Tensor, report=None, weights: Tensor | None = None):
+        self.linearization, self.lengths, self.weights = linearization, lengths, weights
         self._report = report
 
     def report(self, energies: Tensor) -> tuple[Tensor, Tensor, Tensor]:
@@ -168,18 +173,23 @@ class BarrierLeaf(Leaf):
         return getattr(self.map, "activation", None)
 
     def switch(self, ctx: Context, x: Tensor) -> tuple[Tensor, Tensor] | None:
-        """The activation switch w and dw/dx (B, m) of the rows x, or None without an activation distance."""
-        if self.activation is None:
+        """The rows' factor w (B, m) and dw/dx: the activation switch times the map's row weights, or None (1)."""
+        if not isinstance(self.map, DistanceMap):
             return None
+        weights = self.map.weights(ctx)
+        if self.activation is None:
+            return None if weights is None else (weights, torch.zeros_like(weights))
         lengths = self.map.lengths(ctx)
         w, dw = activation_switch(x * lengths, self.activation)
-        return w, dw * lengths
+        dw = dw * lengths
+        return (w, dw) if weights is None else (w * weights, dw * weights)
 
     def terms(self, ctx: Context) -> LeafTerms:
-        if self.activation is None:
-            return super().terms(ctx)
         x, xd, Jdqd, J = ctx(self.map)
-        w, dw = self.switch(ctx, x)
+        switch = self.switch(ctx, x)
+        if switch is None:
+            return super().terms(ctx)
+        w, dw = switch
         g, fe, _ = self.energy.terms(x, xd)  # s g, 1/2 s g' xd^2
         # Le = 1/2 w s g xd^2: metric w s g, force 1/2 (w s g)' xd^2, energy w Le
         Me = w * g

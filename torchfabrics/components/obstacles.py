@@ -44,6 +44,11 @@ class ObstacleDistance(DistanceMap):
     slot (B, K): the smallest surface distance (m) of the points to the obstacle (its lower bound for slots not
     taken, which is >= the activation distance), the most negative rate and the summed row energies.
 
+    Moving obstacles weigh more: a slot moving at |v| (m/s) multiplies its barrier's metric, forces and rest potential
+    by 1 + ``moving_weight`` |v| / (|v| + ``moving_speed``) (about 1 + moving_weight beyond a few cm/s): the barrier
+    must move a robot at rest out of the way before the obstacle is on it, not only stop the robot's own approach
+    (a metric scaled by a constant is still boundary limiting, so the guarantee's argument is unchanged).
+
     A node of the transform tree: the rows act on single points (``PointRows``), so a fabric pulls the spec to the
     points (3 x 3 blocks per point) and then once through the points' Jacobian.
     """
@@ -60,9 +65,13 @@ class ObstacleDistance(DistanceMap):
         fixed=None,
         length: float = 1.0,
         capacity: int | None = None,
+        moving_weight: float = 25.0,
+        moving_speed: float = 0.05,
     ):
         super().__init__()
         check_instance(points, "points", TaskMap, optional=True)
+        self.moving_weight = check_positive(moving_weight, "moving_weight", allow_zero=True)
+        self.moving_speed = check_positive(moving_speed, "moving_speed")
         self.points, self.dim = Identity() if points is None else points, check_int(dim, "dim", 1)
         if radii is not None:
             radii = check_array(radii, "radii", None).flatten()
@@ -75,7 +84,10 @@ class ObstacleDistance(DistanceMap):
         frames = getattr(self.points, "frames", None)
         groups = frames if groups is None else groups
         fixed = (frames == 0) if fixed is None and frames is not None else fixed
-        self.register_buffer("groups", None if groups is None else _index(groups, "groups"))
+        groups = None if groups is None else _index(groups, "groups")
+        self.register_buffer("groups", groups)
+        members = None if groups is None else torch.nn.functional.one_hot(groups).to(torch.float64)  # (P, G)
+        self.register_buffer("members", members)
         self.register_buffer("fixed", None if fixed is None else _flags(fixed, "fixed"))
         self.inputs = tuple(dict.fromkeys(("obstacles", *self.points.inputs)))
 
@@ -112,13 +124,15 @@ class ObstacleDistance(DistanceMap):
                 raise TypeError(f"{where} must have dtype {y.dtype} on {y.device} (like q)")
             parts.append(self._set(s, Y, V, A, r, where))
         cat = lambda k: torch.cat([p[k] for p in parts]) if parts else Y.new_zeros((0, B, P))  # noqa: E731
-        x, xd, curv, lengths = cat(0), cat(1), cat(2), cat(3)
+        x, xd, curv, lengths = cat(0), cat(1), cat(2), cat(3)  # (K, B, P) each
         u = torch.cat([p[4] for p in parts], 1) if parts else Y.new_zeros((d, 0, B, P))  # (d, K, B, P)
         flat = lambda v: v.permute(1, 2, 0).reshape(B, P * v.shape[0])  # noqa: E731  (K, B, P) -> (B, P*K)
         lin = Linearization(flat(x), flat(xd), flat(curv), chain(PointRows(u), Jy))
-        if self.activation is None:
-            return DistanceRows(lin, flat(lengths))
-        return DistanceRows(lin, flat(lengths), lambda energies: _report(parts, energies, B, P))
+        weights = None
+        if any(p[5] is not None for p in parts):  # moving sets weigh more
+            weights = flat(torch.cat([torch.ones_like(p[0]) if p[5] is None else p[5].expand_as(p[0]) for p in parts]))
+        report = None if self.activation is None else (lambda energies: _report(parts, energies, B, P))
+        return DistanceRows(lin, flat(lengths), report, weights)
 
     def _set(self, s: Obstacles, Y: Tensor, V: Tensor, A: Tensor, r: Tensor, where: str):
         """One set's rows (K', B, P) (its slots, or those taken), their directions (d, K', B, P) and its report."""
@@ -160,7 +174,11 @@ class ObstacleDistance(DistanceMap):
         report = None
         if self.activation is not None:
             report = (gap, rate, valid, index, bound, s.active, overflow)
-        return x, rate, curv, ell.expand_as(x), n * inv, report
+        weight = None
+        if taken.velocities is not None and self.moving_weight > 0:  # 1 + moving_weight |v| / (|v| + v0), (K', B, 1)
+            speed = torch.sqrt((taken.velocities * taken.velocities).sum(-1))
+            weight = (1 + self.moving_weight * speed / (speed + self.moving_speed)).T.unsqueeze(-1)
+        return x, rate, curv, ell.expand_as(x), n * inv, weight, report
 
     def _bound(self, s: Obstacles, Y: Tensor, r: Tensor, exclude: Tensor | None) -> Tensor:
         """A lower bound (B, K) on each slot's smallest surface distance to the points (not ``exclude``d): a ball
@@ -170,8 +188,8 @@ class ObstacleDistance(DistanceMap):
         if self.groups is None:  # every point alone: the exact smallest distance
             centers, reach, live = Y, r, keep
         else:
-            G = int(self.groups.max()) + 1
-            member = torch.nn.functional.one_hot(self.groups, G).to(Y.dtype) * keep[:, None]  # (P, G)
+            G = self.members.shape[1]
+            member = self.members.to(Y.dtype) * keep[:, None]  # (P, G)
             count = member.sum(0)  # (G,)
             centers = (Y @ member) / count.clamp_min(1)  # (d, 1, B, G): the mean of each group's points
             spread = Y - centers[..., self.groups]  # (d, 1, B, P)
@@ -191,7 +209,7 @@ def _report(parts: list, energies: Tensor, B: int, P: int) -> tuple[Tensor, Tens
     the most negative rate and the summed row energies (``ObstacleDistance`` with an activation distance)."""
     per_row = energies.view(B, P, -1).sum(1)  # (B, K' of all sets): each evaluated slot's energy
     xs, rates, es, start = [], [], [], 0
-    for *_, (gap, rate, valid, index, bound, active, overflow) in parts:
+    for *_, (gap, rate, valid, index, bound, active, overflow) in parts:  # noqa: B007
         k = gap.shape[0]
         e = per_row[:, start : start + k]
         start += k
@@ -258,9 +276,12 @@ class ObstacleAvoidance(BarrierLeaf):
         fixed=None,
         length: float = 1.0,
         capacity: int | None = None,
+        moving_weight: float = 25.0,
+        moving_speed: float = 0.05,
         **barrier,
     ):
-        distance = ObstacleDistance(points, dim, radii, activation, groups, fixed, length, capacity)
+        options = (length, capacity, moving_weight, moving_speed)
+        distance = ObstacleDistance(points, dim, radii, activation, groups, fixed, *options)
         super().__init__(distance, **barrier)
 
 

@@ -273,10 +273,10 @@ class Points(Obstacles):
 
     def __post_init__(self) -> None:
         p = _check_first(self.points, "obstacles.points")
+        self._check_common(p, "obstacles")
         if self.radii is not None:
             check_tensor(self.radii, "obstacles.radii", (p.shape[0], p.shape[1]), like=p)
             self._check_positive(self.radii, "obstacles.radii", allow_zero=True)
-        self._check_common(p, "obstacles")
 
     @property
     def sizes(self) -> Tensor:

@@ -1,0 +1,220 @@
+"""Report: scenes as robots meet them, as the README's Markdown tables (the Panda reaching fabric, float32 for cost,
+float64 for the behaviour).
+
+1. Cost of what exists vs what is near (B = 1024, eager and ``tf.compile``): 5 spheres near the arm; the same 5 and 95
+   spread over the room (2-3 m away); the 5 and a 1,000-point cloud spread over the room; the largest change of qdd
+   the far obstacles make, and the dense evaluation (no activation distance) for comparison.
+2. Moving obstacles: the Panda at rest at its goal, a sphere approaching one of its link spheres from a random
+   direction at 0.1, 0.5 and 1.0 m/s until it stops where that sphere's center was (it must give way), rolled out
+   for 3 s of safe steps. The fabric is given the obstacle's velocity, or told it stands still (its position updated
+   every step). A case that ends with the obstacle in a link sphere is *unavoidable* when the struck point cannot move
+   away as fast as the obstacle comes at the fabric's speed limit (|qd| = ``speed``: escape speed = speed |J_p^T n|),
+   a joint is within 0.05 rad of its limit, or the obstacle is wedged between two links (within 1 cm of spheres of
+   another link on its other side); else *avoidable*.
+3. A moving goal: the TCP traces a circle (radius 0.1 m, period 4 s) as a ``Goal`` with its velocity and acceleration;
+   tracking error after the first period, with the reaching fabric's attractor and with a stiffer one for
+   trajectory following (near weight m_hi = 10, gain k = 10).
+
+    python -m bench.bench_scenes [--cases 1000] [--batch 1024] [--no-compile]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import math
+import time
+
+import torch
+
+import torchfabrics as tf
+from torchfabrics.checks import unchecked
+from torchfabrics.components import Goal, Points, Spheres
+from torchfabrics.integrate import Safety, safe_step
+from torchfabrics.maps import linearize
+from torchfabrics.presets import SAFE_DT, ReachingFabric, reaching_fabric
+from torchfabrics.robots import load_panda
+
+from .timing import medians
+
+
+def near_and_far(panda, B: int, dtype, seed: int = 0):
+    """States near the ready pose, goals, 5 spheres 15-35 cm from the arm (those within 3 cm of it masked), 95
+    spheres and 1,000 points 2-3 m away."""
+    g = torch.Generator().manual_seed(seed)
+    D = torch.float64
+    q = (panda.ready + 0.1 * torch.randn(B, 7, generator=g, dtype=D)).clamp(panda.lower + 0.05, panda.upper - 0.05)
+    qd = 0.5 * torch.randn(B, 7, generator=g, dtype=D)
+    goal = panda.end_effector()(q).view(B, 3) + 0.1
+    points = panda.collision_points()(q).view(B, -1, 3)
+    which = torch.randint(0, points.shape[1], (B, 5), generator=g)
+    away = torch.nn.functional.normalize(torch.randn(B, 5, 3, generator=g, dtype=D), dim=-1)
+    centers = torch.take_along_dim(points, which[..., None], 1) + away * (0.15 + 0.2 * torch.rand(B, 5, 1, generator=g))
+    gap = (torch.cdist(centers, points) - panda.sphere_radii - 0.05).amin(-1)
+    near = Spheres(centers, torch.full((B, 5), 0.05, dtype=D), gap > 0.03)
+
+    def room(k: int) -> torch.Tensor:
+        u = torch.nn.functional.normalize(torch.randn(B, k, 3, generator=g, dtype=D), dim=-1)
+        return u * (2.0 + torch.rand(B, k, 1, generator=g, dtype=D)) + torch.tensor([0.0, 0.0, 0.5], dtype=D)
+
+    far = Spheres(room(95), torch.full((B, 95), 0.05, dtype=D))
+    cloud = Points(room(1000))
+    cast = lambda t: t.to(dtype)  # noqa: E731
+    sets = {name: tf.tree.map_tensors(lambda t: t.to(dtype) if t.is_floating_point() else t, s)
+            for name, s in {"near": near, "far": far, "cloud": cloud}.items()}
+    return cast(q), cast(qd), cast(goal), sets
+
+
+def cost(B: int, compile_too: bool) -> None:
+    panda = load_panda()
+    dtype = torch.float32
+    q, qd, goal, sets = near_and_far(panda, B, dtype)
+    scenes = {"5 spheres near": sets["near"], "+ 95 far": (sets["near"], sets["far"]),
+              "+ a 1,000-point cloud": (sets["near"], sets["cloud"])}
+    print(f"| Panda reaching fabric, B = {B} | activation | eager (us/state) | ratio to 5 | "
+          + ("compiled (us/state) | ratio to 5 | " if compile_too else "") + "max |qdd change| / |qdd| |")
+    print("|---|---:|---:|---:|" + ("---:|---:|" if compile_too else "") + "---:|")
+    for activation in (None, 0.3):
+        fabric = reaching_fabric(panda, dataclasses.replace(ReachingFabric(), activation=activation)).to(dtype)
+        compiled = tf.compile(fabric) if compile_too else None
+        base, base_c, reference = None, None, None
+        for name, obstacles in scenes.items():
+            with torch.no_grad():
+                qdd = fabric(q, qd, goal=goal, obstacles=obstacles)
+                reference = qdd if reference is None else reference
+                change = float(((qdd - reference).norm(dim=-1) / reference.norm(dim=-1)).max())
+                eager = medians(lambda f=fabric, o=obstacles: f(q, qd, goal=goal, obstacles=o), 3.0)[1] / B
+                base = eager if base is None else base
+                cells = [name, "none" if activation is None else f"{activation} m", f"{1e6 * eager:.1f}",
+                         f"{eager / base:.2f}"]
+                if compiled is not None:
+                    for _ in range(2):
+                        compiled(q, qd, goal=goal, obstacles=obstacles)  # the first call is eager, the second compiles
+                    fast = medians(lambda c=compiled, o=obstacles: c(q, qd, goal=goal, obstacles=o), 3.0)[1] / B
+                    base_c = fast if base_c is None else base_c
+                    cells += [f"{1e6 * fast:.1f}", f"{fast / base_c:.2f}"]
+            print("| " + " | ".join([*cells, f"{change:.1e}"]) + " |", flush=True)
+
+
+def approaching(panda, fabric, B: int, speed: float, given: bool, seed: int, steps: int = 60):
+    """Section 2's cases for one speed: (penetrated or overrun (B,), unavoidable (B,), min clearance of the rest)."""
+    D = torch.float64
+    g = torch.Generator().manual_seed(seed)
+    points_map, radii = panda.collision_points(), panda.sphere_radii
+    movable = points_map.frames > 0
+    q = (panda.ready + 0.3 * (2 * torch.rand(B, 7, generator=g, dtype=D) - 1)).clamp(panda.lower + 0.1,
+                                                                                    panda.upper - 0.1)
+    choices = torch.nonzero(movable).flatten()
+    target = choices[torch.randint(0, len(choices), (B,), generator=g)]
+    u = torch.nn.functional.normalize(torch.randn(B, 3, generator=g, dtype=D), dim=-1)
+    r = 0.05 + 0.05 * torch.rand(B, generator=g, dtype=D)
+    travel = radii[target] + r + 0.6
+    start = points_map(q).view(B, -1, 3)[torch.arange(B), target] + u * travel[:, None]
+    velocity, stop = -u * speed, travel / speed
+    goal = panda.end_effector()(q).view(B, 3)
+    position = lambda t: start + velocity * torch.clamp(torch.as_tensor(t, dtype=D), max=stop)[:, None]  # noqa: E731
+    qd = torch.zeros_like(q)
+    hit, unavoidable = torch.zeros(B, dtype=torch.bool), torch.zeros(B, dtype=torch.bool)
+    nearest = torch.full((B,), math.inf, dtype=D)
+    first, limit = None, float(fabric.speed.speed)
+    for i in range(steps):
+        t = i * SAFE_DT
+        alive = ~hit
+        moving = torch.where((t < stop)[:, None], velocity, torch.zeros_like(velocity))
+        obstacles = Spheres(position(t)[:, None], r[:, None], alive[:, None], moving[:, None] if given else None)
+        with unchecked():
+            q, qd, first, report = safe_step(fabric, q, qd, SAFE_DT, "semi_implicit", Safety(),
+                                             first if given else None, goal=goal, obstacles=obstacles)
+        c = position(t + SAFE_DT)
+        y = points_map(q).view(B, -1, 3)
+        gap = torch.where(movable, (y - c[:, None]).norm(dim=-1) - radii - r[:, None], math.inf)  # (B, S)
+        new = alive & ((gap.amin(-1) <= 0) | (report.overrun if report.overrun is not None else False))
+        if bool(new.any()):  # why: can the struck point get away as fast as the obstacle comes?
+            idx = torch.nonzero(new).flatten()
+            p = gap[idx].argmin(-1)
+            n = torch.nn.functional.normalize(y[idx, p] - c[idx], dim=-1)
+            J = linearize(points_map, q[idx], torch.zeros_like(q[idx])).J.dense().view(len(idx), -1, 3, 7)
+            escape = limit * (n[:, :, None] * J[torch.arange(len(idx)), p]).sum(1).norm(dim=-1)
+            coming = (n * moving[idx]).sum(-1).clamp_min(0)  # the obstacle's speed toward the point
+            margin = torch.minimum(q[idx] - panda.lower, panda.upper - q[idx]).amin(-1)
+            # wedged: within 1 cm of spheres of two links on opposite sides of it
+            close = gap[idx] < 0.01  # (R, S)
+            u = torch.nn.functional.normalize(y[idx] - c[idx, None], dim=-1)  # (R, S, 3) from the obstacle
+            other = points_map.frames[None] != points_map.frames[p][:, None]  # (R, S): another link
+            opposed = ((u * n[:, None]).sum(-1) < 0) & close & other
+            unavoidable[idx] = (escape < coming) | (margin < 0.05) | opposed.any(-1)
+        nearest = torch.minimum(nearest, torch.where(alive & ~new, gap.amin(-1), math.inf))
+        hit |= new
+    return hit, unavoidable, nearest
+
+
+def moving_obstacles(cases: int) -> None:
+    panda = load_panda()
+    fabric = reaching_fabric(panda).to(torch.float64)
+    print("\n| obstacle speed | the fabric is | cases | penetrations: avoidable | unavoidable | closest approach of "
+          "the rest (mm) | time (s) |")
+    print("|---:|---|---:|---:|---:|---:|---:|")
+    for speed in (0.1, 0.5, 1.0):
+        for given in (True, False):
+            start = time.perf_counter()
+            hit, unavoidable, nearest = approaching(panda, fabric, cases, speed, given, seed=1)
+            rest = nearest[~hit]
+            closest = f"{1e3 * float(rest.min()):.1f}" if len(rest) else "-"
+            told = "given the velocity" if given else "told it stands still"
+            cells = [f"{speed} m/s", told, cases, int((hit & ~unavoidable).sum()), int((hit & unavoidable).sum())]
+            print("| " + " | ".join(map(str, [*cells, closest, f"{time.perf_counter() - start:.0f}"])) + " |",
+                  flush=True)
+
+
+TRACKING = ReachingFabric(attractor_near_weight=10.0, attractor_gain=10.0)  # a stiffer attractor for following
+
+
+def moving_goal(radius: float = 0.1, period: float = 4.0, seconds: float = 12.0) -> None:
+    """The TCP tracks a circle in a vertical plane in front of the Panda: error after the first period."""
+    print(f"\n| moving goal: circle r = {radius} m, period {period} s, dt = {SAFE_DT} | tracking error after the first "
+          "period: mean (mm) | max (mm) |")
+    print("|---|---:|---:|")
+    for name, config in (("reaching_fabric (defaults)", ReachingFabric()), ("m_hi = 10, k = 10", TRACKING)):
+        mean, most = _track(config, radius, period, seconds)
+        print(f"| Panda TCP, {name} | {mean:.2f} | {most:.2f} |", flush=True)
+
+
+def _track(config: ReachingFabric, radius: float, period: float, seconds: float) -> tuple[float, float]:
+    panda = load_panda()
+    D = torch.float64
+    fabric = reaching_fabric(panda, config, obstacles=False).to(D)
+    q = panda.ready[None].clone()
+    center = panda.end_effector()(q).view(1, 3) - torch.tensor([[0.0, radius, 0.0]], dtype=D)
+    w = 2 * math.pi / period
+
+    def goal(t: float) -> Goal:
+        c, s = math.cos(w * t), math.sin(w * t)
+        offset = torch.tensor([[0.0, radius * c, radius * s]], dtype=D)
+        velocity = torch.tensor([[0.0, -radius * w * s, radius * w * c]], dtype=D)
+        acceleration = torch.tensor([[0.0, -radius * w * w * c, -radius * w * w * s]], dtype=D)
+        return Goal(center + offset, velocity, acceleration)
+
+    qd, errors, first = torch.zeros_like(q), [], None
+    steps = int(seconds / SAFE_DT)
+    for i in range(steps):
+        q, qd, first, _ = safe_step(fabric, q, qd, SAFE_DT, "rk4", Safety(), first, goal=goal(i * SAFE_DT))
+        t = (i + 1) * SAFE_DT
+        errors.append((t, float((panda.end_effector()(q).view(1, 3) - goal(t).position).norm())))
+    after = [e for t, e in errors if t >= period]
+    return 1e3 * sum(after) / len(after), 1e3 * max(after)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--cases", type=int, default=1000)
+    parser.add_argument("--batch", type=int, default=1024)
+    parser.add_argument("--no-compile", action="store_true")
+    args = parser.parse_args()
+    torch.set_num_threads(1)
+    cost(args.batch, not args.no_compile)
+    moving_obstacles(args.cases)
+    moving_goal()
+
+
+if __name__ == "__main__":
+    main()
