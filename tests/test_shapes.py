@@ -29,6 +29,7 @@ from torchfabrics.components import (
     activation_switch,
 )
 from torchfabrics.components.barrier import DistanceRows
+from torchfabrics.components.obstacles import ONE_BALL
 from torchfabrics.maps import Context
 from torchfabrics.presets import reaching_fabric
 from torchfabrics.robots import load_panda
@@ -1069,3 +1070,32 @@ def test_a_panda_on_a_table_evaluates_and_its_base_spheres_count_for_nothing(pan
     rising = Planes(table.normals, table.offsets, velocities=torch.zeros(2, 1, 3, dtype=D))
     with pytest.raises(ValueError, match=r"point [012] of batch entry \d is .* m inside slot 0 of obstacles"):
         dist(q, obstacles=rising)
+
+
+def test_a_point_cloud_is_screened_in_two_stages_and_still_equals_dense(panda):
+    """More than ``ONE_BALL`` slots (a point cloud) are first bounded by one ball around the arm, then the candidates
+    by the links' balls: with 8 cloud points near the arm (the near spheres' centers, radius 5 cm) among 200 far
+    ones, qdd equals the dense twin's and the near points' alone (1e-9 relative), and the cloud's report gives the
+    exact smallest distance of each near point."""
+    robot, fabric = panda
+    g = gen(501)
+    q = robot.ready + 0.2 * torch.randn(3, 7, generator=g, dtype=D)
+    qd = 0.3 * torch.randn(3, 7, generator=g, dtype=D)
+    goal = torch.tensor([[0.4, 0.2, 0.4]], dtype=D).expand(3, 3)
+    near, far = panda_near_and_far(g, robot, q, 200)
+    assert far.count > ONE_BALL
+    cloud = Points(torch.cat([near.centers, far.centers], 1), torch.cat([near.radii, torch.zeros_like(far.radii)], 1),
+                   torch.cat([near.active, far.active], 1))
+    qdd = fabric(q, qd, goal=goal, obstacles=cloud)
+    assert relative(qdd, dense_twin(fabric, robot)(q, qd, goal=goal, obstacles=cloud)) <= 1e-9
+    alone = Points(near.centers, near.radii, near.mask)
+    assert relative(qdd, fabric(q, qd, goal=goal, obstacles=alone)) <= 1e-9
+    _, info = fabric(q, qd, return_info=True, goal=goal, obstacles=cloud)
+    moves = robot.collision_points().frames > 0
+    y, r = robot.collision_points()(q).view(3, -1, 3)[:, moves], robot.sphere_radii[moves]
+    exact = cloud.signed_distance(y, r).amin(1)  # (3, 203)
+    within = exact < PANDA_ACTIVATION
+    assert int(within.sum()) == 8
+    slots = info.barriers[:, 14 : 14 + cloud.count]
+    assert float((slots - exact)[within].abs().max()) <= EXACT
+    assert bool((slots[~within & torch.isfinite(exact)] >= PANDA_ACTIVATION).all())

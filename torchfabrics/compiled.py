@@ -18,7 +18,8 @@ process compile faster (bench/bench_compile.py).
 ``export(fabric, path, q, qd, **inputs)`` writes an AOTInductor package (``.pt2``) that a control loop loads with
 ``load_exported(path)`` (or ``torch._inductor.aoti_load_package``) and calls without Python fabric code or
 recompiling: ``(q, qd, *inputs) -> (qdd, ok)``, the inputs flattened in ``fabric.inputs`` order by
-``torchfabrics.tree.flatten`` (an obstacle set field by field, its None fields left out; a tuple of sets set by set).
+``torchfabrics.tree.flatten`` (an obstacle set field by field, its None fields left out but a missing mask given as
+all True; a tuple of sets set by set).
 Obstacle sets are padded: a change in how many slots are active changes no shape and recompiles nothing.
 """
 
@@ -35,6 +36,7 @@ from torch import Tensor, nn
 
 from . import tree
 from .checks import check_inputs, check_state, unchecked
+from .components.shapes import Obstacles
 from .fabric import Fabric, FabricInfo, broadcast_inputs
 from .spec import NEAR_SINGULAR, condition_estimate
 
@@ -44,8 +46,22 @@ _LOG = logging.getLogger(__name__)
 
 
 def _flatten(fabric: Fabric, inputs: dict) -> list[Tensor]:
-    """The inputs as a flat list of tensors, in ``fabric.inputs`` order (``tree.flatten``)."""
-    return tree.flatten([inputs[name] for name in fabric.inputs])[0]
+    """The inputs as a flat list of tensors, in ``fabric.inputs`` order (``_leaves``)."""
+    return _leaves(fabric, inputs)[0]
+
+
+def _leaves(fabric: Fabric, inputs: dict) -> tuple[list[Tensor], tuple]:
+    """``tree.flatten`` of the inputs in ``fabric.inputs`` order, an obstacle set's missing mask as all True (so a
+    padded set has one layout whether or not it was given a mask)."""
+
+    def masked(value):
+        if isinstance(value, tuple | list):
+            return type(value)(masked(v) for v in value)
+        if isinstance(value, Obstacles) and value.mask is None:
+            return tree.rebuild(value, mask=value.active)
+        return value
+
+    return tree.flatten([masked(inputs[name]) for name in fabric.inputs])
 
 
 class _Flat(nn.Module):
@@ -56,7 +72,7 @@ class _Flat(nn.Module):
     def __init__(self, fabric: Fabric, like: dict, info: bool):
         super().__init__()
         self.fabric, self.info = fabric, info
-        self.spec = tree.flatten([like[k] for k in fabric.inputs])[1]
+        self.spec = _leaves(fabric, like)[1]
         self.gains = [t.gain_input for t in fabric.forcing if t.gain_input is not None]
 
     def forward(self, q: Tensor, qd: Tensor, *flat: Tensor):
@@ -100,7 +116,7 @@ class CompiledFabric:
         with unchecked():  # shapes, dtypes and names here; the values in the graph's ok flag
             q, qd = check_state(q, qd)
             check_inputs(inputs, self._names, "CompiledFabric")
-            leaves, spec = tree.flatten([broadcast_inputs(inputs, q.shape[0])[k] for k in self.fabric.inputs])
+            leaves, spec = _leaves(self.fabric, broadcast_inputs(inputs, q.shape[0]))
             args = [t.contiguous() for t in (q, qd, *leaves)]
         # everything a graph depends on besides the batch size: each key has its own graph and torch.compile cache
         # (one entry), so its guards need not run (skip_guard_eval_unsafe below)

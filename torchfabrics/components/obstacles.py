@@ -19,6 +19,7 @@ from .barrier import BarrierLeaf, DistanceMap, DistanceRows
 from .shapes import Obstacles, _dot, _major, as_obstacle_sets
 
 EMPTY = 1.0  # the reported distance of an empty slot (any constant keeps the safe step's fraction)
+ONE_BALL = 64  # sets of more slots are screened by one ball around all the points first
 
 
 class ObstacleDistance(DistanceMap):
@@ -151,7 +152,7 @@ class ObstacleDistance(DistanceMap):
             if C < K:
                 index = torch.topk(-bound, C, dim=-1).indices  # (B, C): the nearest slots of each row
                 taken = s.take(index)
-                near = torch.take_along_dim(near, index, 1)
+                near = near.gather(1, index)
         valid = near.T.unsqueeze(-1)  # (K', B, 1)
         if exclude is not None:
             valid = valid & ~exclude
@@ -182,9 +183,25 @@ class ObstacleDistance(DistanceMap):
 
     def _bound(self, s: Obstacles, Y: Tensor, r: Tensor, exclude: Tensor | None) -> Tensor:
         """A lower bound (B, K) on each slot's smallest surface distance to the points (not ``exclude``d): a ball
-        around each group of points; +inf for empty slots."""
+        around each group of points; +inf for empty slots. Many slots (a point cloud) are first bounded by one ball
+        around all the points, and only those it leaves within the activation distance by the groups' balls."""
         d, _, B, P = Y.shape
         keep = torch.ones(P, dtype=torch.bool, device=Y.device) if exclude is None else ~exclude
+        if s.count > ONE_BALL and not torch.compiler.is_compiling() and bool(keep.any()):
+            center = Y[..., keep].mean(-1, keepdim=True)  # (d, 1, B, 1)
+            spread = Y[..., keep] - center
+            reach = (torch.sqrt(_dot(spread, spread))[0] + r[keep]).amax(-1, keepdim=True)  # (B, 1)
+            first = (s.distance(center[:, 0].permute(1, 2, 0)) - s.sizes[:, None] - reach.unsqueeze(-1))[:, 0]
+            first = torch.where(s.active, first, torch.inf)  # (B, K)
+            count = int((first < self.activation).sum(-1).max()) if first.numel() else 0
+            if count < s.count:  # bound the candidates tighter, the rest by the one ball
+                index = torch.topk(-first, count, dim=-1).indices  # (B, C)
+                return first.scatter(1, index, self._groups_bound(s.take(index), Y, r, keep))
+        return self._groups_bound(s, Y, r, keep)
+
+    def _groups_bound(self, s: Obstacles, Y: Tensor, r: Tensor, keep: Tensor) -> Tensor:
+        """``_bound`` by the groups' balls, (B, K)."""
+        d, _, B, P = Y.shape
         if self.groups is None:  # every point alone: the exact smallest distance
             centers, reach, live = Y, r, keep
         else:
@@ -198,9 +215,9 @@ class ObstacleDistance(DistanceMap):
             reach = torch.full((B, G), -torch.inf, dtype=Y.dtype, device=Y.device)
             reach = reach.scatter_reduce(1, self.groups.expand(B, P), extent, "amax")  # (B, G)
             live = count > 0
-        dist, _, _ = s.core(centers)  # (K, B, G)
-        b = dist - s.sizes.T.unsqueeze(-1) - reach  # (K, B, G)
-        b = torch.where(live, b, torch.inf).amin(-1).T  # (B, K)
+        dist = s.distance(centers[:, 0].permute(1, 2, 0))  # (B, G, K): the slots contiguous
+        b = dist - s.sizes[:, None] - reach.unsqueeze(-1)  # (B, G, K)
+        b = torch.where(live[..., None], b, torch.inf).amin(1)  # (B, K)
         return torch.where(s.active, b, torch.inf)
 
 

@@ -77,10 +77,10 @@ class SelfCollisionDistance(DistanceMap):
         near = gap < self.activation
         C = len(i) if torch.compiler.is_compiling() else (int(near.sum(-1).max()) if near.numel() else 0)
         pick = torch.topk(-gap, C, dim=-1).indices  # (B, C'): each row's nearest pairs
-        live = torch.take_along_dim(near, pick, 1)  # (B, C')
+        live = near.gather(1, pick)  # (B, C')
         Yp = torch.stack([y, yd, Jydqd]).view(3, B, self.S, d)  # (3, B, S, d)
         a, b = i[pick], j[pick]  # (B, C') sphere indices
-        take = lambda k: torch.take_along_dim(Yp, k[None, :, :, None], 2).permute(0, 3, 1, 2)  # noqa: E731 (3,d,B,C')
+        take = lambda k: Yp.gather(2, k[None, :, :, None].expand(3, B, C, d)).permute(0, 3, 1, 2)  # noqa: E731 (3,d,B,C')
         (ya, va, ca), (yb, vb, cb) = take(a), take(b)
         dif, dv, dc = ya - yb, va - vb, ca - cb  # (d, B, C')
         sc = self.scale.to(y)[pick]  # (B, C')
@@ -93,7 +93,8 @@ class SelfCollisionDistance(DistanceMap):
             J = self.points.projected(ctx, ya, u, a, b)  # (B, C', n)
         else:
             Jd = Jy.dense().view(B, self.S, d, n)
-            dJ = torch.take_along_dim(Jd, a[..., None, None], 1) - torch.take_along_dim(Jd, b[..., None, None], 1)
+            rows = lambda k: Jd.gather(1, k[..., None, None].expand(B, C, d, n))  # noqa: E731
+            dJ = rows(a) - rows(b)
             J = torch.einsum("dbc,bcdn->bcn", u, dJ)
         lin = Linearization(x, uv, Jdqd, DenseJacobian(J))
 

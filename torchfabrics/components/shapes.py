@@ -154,7 +154,7 @@ class Obstacles:
         for name in (*self.per_obstacle, "mask", "velocities", "accelerations"):
             t = getattr(self, name)
             if t is not None:
-                fields[name] = torch.take_along_dim(t, index.view(B, C, *(1,) * (t.ndim - 2)), dim=1)
+                fields[name] = t.gather(1, index.view(B, C, *(1,) * (t.ndim - 2)).expand(B, C, *t.shape[2:]))
         return rebuild(self, **fields)
 
     def empty_like(self, batch: int, slots: int) -> Obstacles:
@@ -176,14 +176,18 @@ class Obstacles:
         Masked slots give finite values (the callers mask them)."""
         raise NotImplementedError
 
+    def distance(self, points: Tensor) -> Tensor:
+        """The core distances (B, P, K) of points (B, P, d) (the obstacles' slots last and contiguous: the layout for
+        many obstacles); masked slots give finite values (the callers mask them)."""
+        raise NotImplementedError
+
     def signed_distance(self, points: Tensor, radii=None) -> Tensor:
         """Signed surface distances (B, P, K) (m) of points (B, P, d) with optional ``radii`` (P,) or (B, P) to the
         obstacles: dist(y, core) - size - radius; negative inside, +inf for empty slots."""
         B, P, d = points.shape
         if d != self.dim or (B != self.batch and self.batch != 1):
             raise ValueError(f"points must have shape ({self.batch}, P, {self.dim}); got {tuple(points.shape)}")
-        dist, _, _ = self.core(points.permute(2, 0, 1).unsqueeze(1))  # (K, B, P)
-        gap = dist.permute(1, 2, 0) - self.sizes.to(points)[:, None]  # (B, P, K)
+        gap = self.distance(points) - self.sizes.to(points)[:, None]  # (B, P, K)
         if radii is not None:
             r = torch.as_tensor(radii, dtype=points.dtype, device=points.device)
             gap = gap - (r[None, :, None] if r.ndim == 1 else r[..., None])
@@ -205,6 +209,15 @@ class Obstacles:
         v = self.velocities if self.velocities is not None else torch.zeros_like(self._first[..., :d])
         f = torch.cat([*parts, v / speed, torch.ones_like(v[..., :1])], -1)
         return f * self.active[..., None].to(f.dtype)
+
+
+def _pairs(points: Tensor, centers: Tensor) -> list[Tensor]:
+    """The components of y_p - c_k, (B, P, K) each, for points (B, P, d) and centers (B, K, d)."""
+    return [points[..., i, None] - centers[:, None, :, i] for i in range(points.shape[-1])]
+
+
+def _length(parts: list[Tensor]) -> Tensor:
+    return torch.sqrt(sum(v * v for v in parts[1:]) + parts[0] * parts[0]) if len(parts) > 1 else parts[0].abs()
 
 
 def _point_core(c: Tensor, y: Tensor, w: Tensor | None):
@@ -249,6 +262,9 @@ class Spheres(Obstacles):
     def core(self, y, w=None):
         return _point_core(_major(self.centers), y, w)
 
+    def distance(self, points):
+        return _length(_pairs(points, self.centers))
+
     def features(self, center, half, scale=1.0, speed=1.0):
         return self._finish([(self.centers - center) / half, self.radii[..., None] / scale], speed)
 
@@ -284,6 +300,9 @@ class Points(Obstacles):
 
     def core(self, y, w=None):
         return _point_core(_major(self.points), y, w)
+
+    def distance(self, points):
+        return _length(_pairs(points, self.points))
 
     def features(self, center, half, scale=1.0, speed=1.0):
         return self._finish([(self.points - center) / half, self.sizes[..., None] / scale], speed)
@@ -331,6 +350,13 @@ class Capsules(Obstacles):
             inner = (raw > 0) & (raw < 1)
             quad = quad - torch.where(inner, _safe_div(axis * axis, rho), torch.zeros_like(quad))
         return rho, n, quad
+
+    def distance(self, points):
+        rel, seg = _pairs(points, self.starts), (self.ends - self.starts)[:, None]  # (B, P, K) each; (B, 1, K, d)
+        parts = [seg[..., i] for i in range(len(rel))]
+        length2 = sum(v * v for v in parts)
+        t = _safe_div(sum(r * v for r, v in zip(rel, parts, strict=True)), length2).clamp(0.0, 1.0)
+        return _length([r - t * v for r, v in zip(rel, parts, strict=True)])
 
     def features(self, center, half, scale=1.0, speed=1.0):
         ends = [(self.starts - center) / half, (self.ends - center) / half]
@@ -417,6 +443,18 @@ class Boxes(Obstacles):
         quad = torch.where(out, _safe_div(_dot(cw, cw) - wn * wn, outside), torch.zeros_like(dist))
         return dist, n, quad
 
+    def distance(self, points):
+        rel = _pairs(points, self.centers)  # (B, P, K) each
+        if self.rotations is not None:  # p_i = sum_j R_ji (y_j - c_j)
+            R = self.rotations[:, None]  # (B, 1, K, d, d)
+            rel = [sum(R[..., j, i] * rel[j] for j in range(len(rel))) for i in range(len(rel))]
+        excess = [r.abs() - self.half_extents[:, None, :, i] for i, r in enumerate(rel)]
+        outside = _length([e.clamp_min(0.0) for e in excess])
+        deepest = excess[0]
+        for e in excess[1:]:
+            deepest = torch.maximum(deepest, e)
+        return outside + deepest.clamp_max(0.0)
+
     def features(self, center, half, scale=1.0, speed=1.0):
         d = self.dim
         R = self.rotations
@@ -468,6 +506,10 @@ class Planes(Obstacles):
         dist = _dot(n, y) - self.offsets.T.unsqueeze(-1)  # (K, B, P)
         n = n.expand(-1, -1, -1, y.shape[-1])
         return dist, n, None if w is None else torch.zeros_like(dist)
+
+    def distance(self, points):
+        dist = sum(points[..., i, None] * self.normals[:, None, :, i] for i in range(points.shape[-1]))
+        return dist - self.offsets[:, None]
 
     def features(self, center, half, scale=1.0, speed=1.0):
         height = (self.offsets - (self.normals * center).sum(-1)) / scale  # the offset seen from the box's center
