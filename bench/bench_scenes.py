@@ -4,14 +4,15 @@ float64 for the behaviour).
 1. Cost of what exists vs what is near (B = 1024, eager and ``tf.compile``): 5 spheres near the arm; the same 5 and 95
    spread over the room (2-3 m away); the 5 and a 1,000-point cloud spread over the room; the largest change of qdd
    the far obstacles make, and the dense evaluation (no activation distance) for comparison.
-2. Moving obstacles: the Panda at rest at its goal, a sphere approaching one of its link spheres from a random
+2. The default activation distance: reaching with balls near the path for none (every pair), 0.2, 0.3 and 0.5 m.
+3. Moving obstacles: the Panda at rest at its goal, a sphere approaching one of its link spheres from a random
    direction at 0.1, 0.5 and 1.0 m/s until it stops where that sphere's center was (it must give way), rolled out
    for 3 s of safe steps. The fabric is given the obstacle's velocity, or told it stands still (its position updated
    every step). A case that ends with the obstacle in a link sphere is *unavoidable* when the struck point cannot move
    away as fast as the obstacle comes at the fabric's speed limit (|qd| = ``speed``: escape speed = speed |J_p^T n|),
    a joint is within 0.05 rad of its limit, or the obstacle is wedged between two links (within 1 cm of spheres of
    another link on its other side); else *avoidable*.
-3. A moving goal: the TCP traces a circle (radius 0.1 m, period 4 s) as a ``Goal`` with its velocity and acceleration;
+4. A moving goal: the TCP traces a circle (radius 0.1 m, period 4 s) as a ``Goal`` with its velocity and acceleration;
    tracking error after the first period, with the reaching fabric's attractor and with a stiffer one for
    trajectory following (near weight m_hi = 10, gain k = 10).
 
@@ -94,6 +95,45 @@ def cost(B: int, compile_too: bool) -> None:
                     base_c = fast if base_c is None else base_c
                     cells += [f"{1e6 * fast:.1f}", f"{fast / base_c:.2f}"]
             print("| " + " | ".join([*cells, f"{change:.1e}"]) + " |", flush=True)
+
+
+def activation_choice(cases: int = 64, seconds: float = 8.0) -> None:
+    """Reaching with balls near the path (the Panda from its ready pose to random reachable targets, two balls of
+    r 6 cm placed 10-14 cm off the straight TCP path) for activation distances from none (the paper's barrier, every
+    pair) to 0.5 m: targets reached within 1 mm at ``seconds``, median error, the smallest clearance and the cost of one
+    evaluation (the eager per-state time at B = ``cases``, float64)."""
+    panda = load_panda()
+    D = torch.float64
+    g = torch.Generator().manual_seed(3)
+    target_q = (panda.ready + 0.5 * (2 * torch.rand(cases, 7, generator=g, dtype=D) - 1)).clamp(panda.lower + 0.2,
+                                                                                               panda.upper - 0.2)
+    goal = panda.end_effector()(target_q).view(cases, 3)
+    q0 = panda.ready[None].expand(cases, 7).clone()
+    start = panda.end_effector()(q0).view(cases, 3)
+    along = torch.tensor([0.35, 0.65], dtype=D)
+    off = torch.nn.functional.normalize(torch.randn(cases, 2, 3, generator=g, dtype=D), dim=-1)
+    centers = start[:, None] + along[:, None] * (goal - start)[:, None] + off * (0.10 + 0.04 * torch.rand(
+        cases, 2, 1, generator=g, dtype=D))
+    radii = torch.full((cases, 2), 0.06, dtype=D)
+    clear = torch.stack([Spheres(centers, radii).signed_distance(panda.collision_points()(q).view(cases, -1, 3),
+                                                                 panda.sphere_radii).amin(1) for q in (q0, target_q)])
+    obstacles = Spheres(centers, radii, clear.amin(0) > 0.02)  # (balls on the start or the target pose masked)
+    print(f"\n| activation distance | targets within 1 mm at {seconds:.0f} s | median error (mm) | smallest clearance "
+          f"(mm) | eager evaluation (us/state, B = {cases}) |")
+    print("|---|---:|---:|---:|---:|")
+    for activation in (None, 0.2, 0.3, 0.5):
+        fabric = reaching_fabric(panda, dataclasses.replace(ReachingFabric(), activation=activation)).to(D)
+        qs, _ = tf.rollout(fabric, q0, torch.zeros_like(q0), SAFE_DT, int(seconds / SAFE_DT), "semi_implicit",
+                           goal=goal, obstacles=obstacles)
+        error = (panda.end_effector()(qs[:, -1]).view(cases, 3) - goal).norm(dim=-1)
+        y = panda.collision_points()(qs.reshape(-1, 7)).reshape(cases, -1, 3)  # every state, (cases, T S, 3)
+        nearest = obstacles.signed_distance(y, panda.sphere_radii.repeat(qs.shape[1])).min()
+        with torch.no_grad():
+            state = (qs[:, 20], torch.zeros_like(q0))
+            per = medians(lambda f=fabric, s=state: f(*s, goal=goal, obstacles=obstacles), 2.0)[1] / cases
+        name = "none (every pair)" if activation is None else f"{activation} m"
+        print(f"| {name} | {int((error < 1e-3).sum())} / {cases} | {1e3 * float(error.median()):.3f} | "
+              f"{1e3 * float(nearest):.1f} | {1e6 * per:.0f} |", flush=True)
 
 
 def approaching(panda, fabric, B: int, speed: float, given: bool, seed: int, steps: int = 60):
@@ -212,6 +252,7 @@ def main() -> None:
     args = parser.parse_args()
     torch.set_num_threads(1)
     cost(args.batch, not args.no_compile)
+    activation_choice()
     moving_obstacles(args.cases)
     moving_goal()
 

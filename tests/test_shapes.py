@@ -28,6 +28,7 @@ from torchfabrics.components import (
     Spheres,
     activation_switch,
 )
+from torchfabrics.components import obstacles as obstacles_module
 from torchfabrics.components.barrier import DistanceRows
 from torchfabrics.components.obstacles import ONE_BALL
 from torchfabrics.maps import Context
@@ -872,12 +873,15 @@ def test_switched_barrier_rows_are_exactly_zero_beyond_the_activation_distance()
         assert torch.equal(t[far], torch.zeros_like(t[far]))
 
 
-def test_the_report_is_per_slot_exact_where_evaluated_and_a_lower_bound_elsewhere():
+@pytest.mark.parametrize("screen", [0, 1000])
+def test_the_report_is_per_slot_exact_where_evaluated_and_a_lower_bound_elsewhere(monkeypatch, screen):
     """With an activation distance the barrier report (``FabricInfo.barriers``, what the safe step compares) is per
     slot (B, K of all sets): the smallest surface distance (m) of the points, exact (to 1e-12 against
     ``signed_distance``) for every slot within the activation distance; a screened-out slot reports a lower bound
     >= the activation distance (never more than the exact distance) with rate 0; every slot beyond the activation
-    distance has energy 0; empty slots report 1.0; the energies sum to He's barrier share."""
+    distance has energy 0; empty slots report 1.0; the energies sum to He's barrier share. ``screen``: the sets are
+    screened (``SCREEN`` = 0) or, as small sets are, all their slots evaluated (then every active slot is exact)."""
+    monkeypatch.setattr(obstacles_module, "SCREEN", screen)
     g = gen(401)
     points, radii, q, qd, sets, gaps = switched_scene(g)
     leaf = ObstacleAvoidance(points, dim=3, radii=radii, activation=ACTIVATION, groups=[0, 0, 1, 1])
@@ -891,7 +895,7 @@ def test_the_report_is_per_slot_exact_where_evaluated_and_a_lower_bound_elsewher
     assert float((info.barriers - exact)[within].abs().max()) <= EXACT  # every slot within a is evaluated
     assert bool((info.barriers[active] <= exact[active] + EXACT).all())  # never more than the true distance
     screened = active & ((info.barriers - exact).abs() > EXACT)  # reported by its lower bound: not evaluated
-    assert int(within.sum()) >= 3 and int(screened.sum()) >= 3
+    assert int(within.sum()) >= 3 and (int(screened.sum()) >= 3 if screen == 0 else not bool(screened.any()))
     assert bool((info.barriers[screened] >= ACTIVATION).all())
     assert torch.equal(info.barrier_rates[screened], torch.zeros_like(info.barrier_rates[screened]))
     far = active & (exact >= ACTIVATION)  # screened or evaluated: the switch is 0 on every row

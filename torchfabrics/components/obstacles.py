@@ -19,6 +19,7 @@ from .barrier import BarrierLeaf, DistanceMap, DistanceRows
 from .shapes import Obstacles, _dot, _major, as_obstacle_sets
 
 EMPTY = 1.0  # the reported distance of an empty slot (any constant keeps the safe step's fraction)
+SCREEN = 8  # sets of more slots are screened (fewer: every slot is evaluated, the switch zeroes the far rows)
 ONE_BALL = 64  # sets of more slots are screened by one ball around all the points first
 
 
@@ -35,9 +36,11 @@ class ObstacleDistance(DistanceMap):
     ``fixed`` points (that no joint moves, e.g. a robot's base) against static sets: they cannot leave them (a robot
     mounted on a table just works). Raises if a point is inside an obstacle (x <= 0), naming which and how deep.
 
-    ``activation`` (m): only what is near. Per set, each slot's distance is first bounded below from the points'
-    ``groups`` (P,) (points that move together, e.g. a link's spheres: default the points map's frames if it has
-    them, else every point alone): a ball around each group's points, and signed distances are 1-Lipschitz. The
+    ``activation`` (m): only what is near. Per set of more than ``SCREEN`` slots (fewer are all evaluated: the switch
+    zeroes the far rows), each slot's distance is first bounded below from the points' ``groups`` (P,) (points that
+    move together, e.g. a link's spheres: default the points map's frames if it has them, else every point alone):
+    a ball around each group's points, and signed distances are 1-Lipschitz (more than ``ONE_BALL`` slots, e.g. a
+    point cloud: one ball around all the points first, then the groups' balls for the candidates it leaves). The
     slots within the activation distance of some group are taken (per state: as many as the most crowded row needs;
     when compiling, ``capacity`` slots per set, default all, and a row with more reports NaN so the compiled edge
     check runs it eagerly), and only their rows are evaluated: the rest are exactly zero in the switched barrier
@@ -140,7 +143,7 @@ class ObstacleDistance(DistanceMap):
         static = not s.moving
         exclude = self.fixed if static and self.fixed is not None else None  # (P,) bool
         taken, index, near, bound, overflow = s, None, s.active, None, None
-        if self.activation is not None:
+        if self.activation is not None and s.count > SCREEN:  # else every slot: the switch zeroes the far rows
             bound = self._bound(s, Y, r, exclude)  # (B, K)
             near = bound < self.activation
             K, count = s.count, near.sum(-1)
@@ -232,7 +235,9 @@ def _report(parts: list, energies: Tensor, B: int, P: int) -> tuple[Tensor, Tens
         start += k
         nearest = torch.where(valid, gap, torch.inf).amin(-1).T  # (B, K') m; inf where no pair counts
         fastest = torch.where(valid, rate, 0.0).amin(-1).T  # (B, K')
-        if index is None:
+        if bound is None:  # not screened: every slot evaluated
+            slots, slot_rates, slot_energies = torch.where(torch.isfinite(nearest), nearest, EMPTY), fastest, e
+        elif index is None:
             slots, slot_rates, slot_energies = torch.where(torch.isfinite(nearest), nearest, bound), fastest, e
         else:
             lower = bound.gather(1, index)
