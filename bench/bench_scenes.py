@@ -15,6 +15,7 @@ float64 for the behaviour).
 4. A moving goal: the TCP traces a circle (radius 0.1 m, period 4 s) as a ``Goal`` with its velocity and acceleration;
    tracking error after the first period, with the reaching fabric's attractor and with a stiffer one for
    trajectory following (near weight m_hi = 10, gain k = 10).
+5. The guarantee harness on every env scene (``SCENES``) of PandaReach-v0 and Reach-v0.
 
     python -m bench.bench_scenes [--cases 1000] [--batch 1024] [--no-compile]
 """
@@ -244,6 +245,38 @@ def _track(config: ReachingFabric, radius: float, period: float, seconds: float)
     return 1e3 * sum(after) / len(after), 1e3 * max(after)
 
 
+SCENES = {  # the env scene options the harness runs (PandaReach-v0 and Reach-v0)
+    "default (spheres, traps)": {},
+    "table (plane)": {"table": "plane"},
+    "table (box) + shelf": {"table": "box", "shelf": True},
+    "point cloud (1,024 points) of table + shelf": {"table": "box", "shelf": True, "point_cloud": 1024},
+    "3 moving spheres, up to 0.3 m/s": {"moving": 3, "moving_speed": 0.3},
+    "3 moving spheres, up to 1.0 m/s": {"moving": 3, "moving_speed": 1.0},
+}
+
+
+def harness_scenes(envs: int = 256, steps: int = 400) -> None:
+    """The guarantee harness (``envs.harness.stress``: uniform, bang-bang and adversarial actions, autoreset) on
+    each scene of PandaReach-v0 and Reach-v0 (the UR5-like arm): violations of the true geometry (link spheres, which
+    cover the links, against the exact shapes; with a point cloud the fabric sees only the points), struck steps
+    (moving spheres it could not escape), fabric raises, the smallest clearance and the largest joint speed."""
+    from torchfabrics.envs import PandaReachVectorEnv, ReachVectorEnv
+    from torchfabrics.envs.harness import stress
+    from torchfabrics.envs.policies import mixed
+
+    print("\n| env | scene | env steps | violations / raises | struck | min clearance (mm) | max joint speed "
+          "(rad/s) | time (s) |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|")
+    for name, env_class in (("PandaReach-v0", PandaReachVectorEnv), ("Reach-v0 (UR5-like)", ReachVectorEnv)):
+        for scene, options in SCENES.items():
+            start = time.perf_counter()
+            env = env_class(num_envs=envs, **options)
+            r = stress(env, mixed(envs, seed=1), steps, seed=3)
+            cells = [name, scene, f"{r.steps:,}", f"{r.violations} / {r.raises}", r.struck,
+                     f"{1e3 * r.min_clearance:.1f}", f"{r.max_speed:.1f}", f"{time.perf_counter() - start:.0f}"]
+            print("| " + " | ".join(map(str, cells)) + " |", flush=True)
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=1000)
@@ -255,6 +288,7 @@ def main() -> None:
     activation_choice()
     moving_obstacles(args.cases)
     moving_goal()
+    harness_scenes()
 
 
 if __name__ == "__main__":

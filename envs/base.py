@@ -17,10 +17,12 @@ from gymnasium import spaces
 from gymnasium.vector import AutoresetMode, VectorEnv
 from gymnasium.vector.utils import batch_space
 
+from torchfabrics import tree
+
 from .compiled import CompiledStep
 from .core import FabricTask
 from .rng import episode_key
-from .state import State, tree_put
+from .state import State
 
 RENDER_FPS = 10
 MAX_RENDERED = 16  # the vector env renders its first sub-envs only
@@ -217,7 +219,7 @@ class FabricVectorEnv(VectorEnv):
             episodes = episodes.index_put((index,), episodes[index] + 1)
             steps = steps.index_put((index,), torch.zeros_like(index))
             fresh, fresh_obs = self.task.reset(episode_key(self._seeds[index], episodes[index]))
-            state = tree_put(state, index, fresh)
+            state = tree.put(state, index, fresh)
             obs = obs.index_put((index,), fresh_obs)
             infos["final_obs"], infos["_final_obs"] = final.cpu().numpy(), done.cpu().numpy()
         self._state, self._steps, self._episodes = state, steps, episodes

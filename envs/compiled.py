@@ -1,12 +1,14 @@
 """An opt-in ``torch.compile``d env step for a fixed batch: the same results as ``FabricTask.step``, faster.
 
 ``torch.compile`` fuses the fabric's chains of small elementwise ops (its eager cost is memory traffic and
-per-op overhead). The compiled region is ``FabricTask.transition(fast=True)`` and ``outcome``: every substep taken
-whole, with the safe step's acceptance test (barrier distances keep their fraction, energy does not rise, all
-finite) but no retry, and without the fabric's value checks (each would break the graph). Where every row passed
-every test, that *is* the safe step's result; otherwise the step is recomputed eagerly (``FabricTask.step``),
-which substeps the rows that need it and raises what the eager step raises. So a compiled step returns what the
-eager step returns, up to floating-point rounding.
+per-op overhead). The compiled function takes the state flat (``torchfabrics.tree.flatten``: any scene structure,
+its obstacle sets padded to fixed slot counts, so a change in how many obstacles are active recompiles nothing).
+The compiled region is ``FabricTask.transition(fast=True)`` and ``outcome``: every substep taken whole, with the
+safe step's acceptance test (barrier distances keep their fraction, energy does not rise, all finite) but no retry,
+and without the fabric's value checks (each would break the graph). Where every row passed every test, that *is*
+the safe step's result; otherwise the step is recomputed eagerly (``FabricTask.step``), which substeps the rows
+that need it and raises what the eager step raises. So a compiled step returns what the eager step returns, up to
+floating-point rounding.
 
 A compiled step that is recomputed eagerly ``GIVE_UP`` steps in a row (a miscompiled graph: inductor's PlanarArm
 step at batch 1, see ``CompiledStep``) stops trying: the env steps eagerly from then on (``gave_up``, warned once),
@@ -24,27 +26,31 @@ import warnings
 import torch
 from torch import Tensor
 
+from torchfabrics import tree
 from torchfabrics.checks import unchecked
 
 from .core import FabricTask, StepResult
-from .state import Scene, State
+from .state import State
 
 COMPILABLE_METHODS = ("euler", "semi_implicit")
 GIVE_UP = 8  # eager recomputations in a row after which a CompiledStep steps eagerly for good
 
 
-def _fast_step(task: FabricTask, q, qd, goal, centers, radii, mask, hold, a, clipped) -> tuple:
-    """``task.outcome(task.transition(fast=True))`` on flat tensors (what the compiled region takes and returns),
-    with the transition's ``whole`` last."""
-    transition = task.transition(State(q, qd, Scene(goal, centers, radii, mask), hold), a, fast=True)
+def _fast_step(task: FabricTask, spec: tuple, *leaves: Tensor) -> tuple:
+    """``task.outcome(task.transition(fast=True))`` on the flat tensors ``leaves`` of (state, action, clipped)
+    (``torchfabrics.tree.flatten``, structure ``spec``: any scene, its obstacle sets padded to fixed slot counts),
+    with the new state flat (same structure as the state's) and the transition's ``whole`` last."""
+    state, a, clipped = tree.unflatten(spec, list(leaves))
+    transition = task.transition(state, a, fast=True)
     new, obs, reward, terminated, info = task.outcome(transition, clipped)
-    return new.q, new.qd, new.hold, obs, reward, terminated, info, transition.whole
+    return (*tree.flatten(new)[0], obs, reward, terminated, info, transition.whole)
 
 
 class CompiledStep:
-    """``step(state, action)`` of ``task`` with its tensor math compiled once for the batch size in use."""
+    """``step(state, action)`` of ``task`` with its tensor math compiled once for the batch size in use; ``options``
+    go to ``torch.compile`` (e.g. ``backend="aot_eager"``: traced, not code-generated, for tests)."""
 
-    def __init__(self, task: FabricTask):
+    def __init__(self, task: FabricTask, **options):
         if task.config.method not in COMPILABLE_METHODS:
             raise ValueError(
                 f"a compiled step needs method in {list(COMPILABLE_METHODS)}; the task uses {task.config.method!r}"
@@ -59,10 +65,11 @@ class CompiledStep:
         # the step is recomputed eagerly (``fallbacks``) and after GIVE_UP such steps the env steps eagerly. Passing
         # inductor options (reorder_for_locality off fixes that graph) makes PointMass's batch-1 step silently wrong
         # instead, so none are passed.
-        self._fast_step = torch.compile(fast_step, dynamic=False, fullgraph=True)
+        self._fast_step = torch.compile(fast_step, **{"dynamic": False, "fullgraph": True, **options})
         self.fallbacks = 0  # compiled steps recomputed eagerly (a row failed the acceptance test)
         self.gave_up = False  # GIVE_UP fallbacks in a row: every later step is the eager one
         self._in_a_row = 0
+        self._specs: dict = {}  # the flattened (state, action, clipped) structures seen
         self._warm = False  # the first step runs eagerly: it fills the lazy caches (e.g. constants cast to the dtype)
 
     def __call__(self, state: State, action: Tensor) -> StepResult:
@@ -71,11 +78,12 @@ class CompiledStep:
             self._warm = True
             return self.task.step(state, action)
         a, clipped = self.task.check_action(action, state.q.shape[0])
-        scene = state.scene
+        leaves, spec = tree.flatten((state, a, clipped))
+        spec = self._specs.setdefault(spec, spec)  # one spec object per structure: the graph's guards hold
         with torch.no_grad(), unchecked():
-            q, qd, hold, obs, reward, terminated, info, whole = self._fast_step(
-                self.task, state.q, state.qd, scene.goal, scene.centers, scene.radii, scene.mask, state.hold, a, clipped
-            )
+            *flat, obs, reward, terminated, info, whole = self._fast_step(self.task, spec, *leaves)
+        new = tree.unflatten(spec[2][0], flat)  # the new state has the state's structure
+        q, qd = new.q, new.qd
         finite = torch.isfinite(torch.cat([q, qd, obs, reward[:, None], info["energy"][:, None]], -1)).all()
         if not bool(finite & whole.all()):
             self.fallbacks += 1
@@ -90,4 +98,4 @@ class CompiledStep:
                 )
             return self.task.step(state, action)  # the eager safe step substeps the rows that need it
         self._in_a_row = 0
-        return StepResult(State(q, qd, scene, hold), obs, reward, terminated, info)
+        return StepResult(new, obs, reward, terminated, info)

@@ -1,36 +1,55 @@
 """The pure batched core of the fabric environments: ``task.reset(keys)`` and ``task.step(state, action)``.
 
-A ``FabricTask`` holds constants only (its config, the robot's ``Body``, the fabric); everything that changes
-lives in the ``State`` it takes and returns, so batching, time limits and autoreset are thin shells
-(``envs/base.py``). A robot is one short subclass: its config, body, fabric (``torchfabrics.presets``) and scene
-sampler.
+A ``FabricTask`` holds constants only (its config, the robot's ``Body``, the fabric, the scene ``layout``);
+everything that changes lives in the ``State`` it takes and returns (moving obstacles included: the scene is
+stored at the state's time), so batching, time limits and autoreset are thin shells (``envs/base.py``). A robot is
+one short subclass: its config, body, fabric (``torchfabrics.presets``) and scene sampler.
+
+Scenes speak the obstacle protocol (``torchfabrics.components.shapes``): ``Scene.obstacles`` is a tuple of obstacle
+sets, one per slot group of the task's ``layout`` (``envs.scene.Slots``: kind, fixed slot count, moving or not,
+role). Today's envs have one group of spheres.
 
 One env step of B envs, actions a (B, A) in [-1, 1], is a chain of named parts (as in Gymnasium's functional env),
 each returning a named result:
 
     command      -> Command       "potential": target = clamp(goal + target_scale * a, workspace) and the fabric's
-                                  inputs (goal = target, obstacles); "acceleration": qdd = accel_scale * a (no
-                                  fabric: the baseline)
+                                  inputs (goal = target, obstacles = the perceived sets); "acceleration":
+                                  qdd = accel_scale * a (no fabric: the baseline)
     transition   -> Transition    ``substeps`` safe integrator steps of ``dt`` (``torchfabrics.integrate``), each
-                                  measured; the new state with its success hold counter
-    measure      -> Measurement   a state's clearance and joint-limit margin
-    termination  -> Termination   success (held within the success radius), collision, joint-limit violation
-    reward       -> (B,)          -distance / workspace diagonal + bonus [success] - penalty [violation]
-    observation  -> (B, obs_dim)  joint, end-effector, goal and obstacle features in [-1, 1]
+                                  measured, the moving obstacles advanced by dt per substep (each substep's
+                                  inputs are the obstacles at its start); the new state (its scene one step later,
+                                  moving sets bounced, sensed sets refreshed) with its success hold counter
+    measure      -> Measurement   a state's clearance (true body against the physical sets) and joint-limit margin
+    termination  -> Termination   success (held within the success radius), collision (avoidable), struck
+                                  (unavoidable: see ``FabricTask.unavoidable``), joint-limit violation
+    reward       -> (B,)          -distance / workspace diagonal + bonus [success] - penalty [violation or struck]
+    observation  -> (B, obs_dim)  joint, end-effector, goal and obstacle features in [-1, 1] (each perceived slot
+                                  group's ``features`` in its fixed slots)
     step_info    -> dict          the info of (B, ...) tensors
 
 ``step`` runs them in turn and returns a ``StepResult``; the compiled step (``envs/compiled.py``) runs
 ``transition(fast=True)`` and ``outcome``.
+
+Collision vs struck (per env step, from the worst of its substeps). A substep *hits* when its measured clearance
+is <= 0. A hit is ``struck`` (the robot could not have avoided it) when the safe step reported the row overrun
+(``StepReport.overrun``: a moving obstacle reached it and no proposal could get away), or when at a contact with
+a *moving* obstacle (a body point with surface distance <= 0 to a moving slot) the obstacle's approach speed
+n . v (n: the unit normal from the obstacle's core to the point) exceeds the robot's speed limit at that point
+(``speed_limits``: the speed target times the point's distance from the base for an arm; the speed target for a
+point) or the robot is pinned at a joint limit (limit margin <= ``PINNED`` rad at that substep). Every other hit is a
+``collision``: the body entered a static obstacle, itself, or a moving obstacle it could have outrun.
 """
 
 from __future__ import annotations
 
+from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import NamedTuple
 
 import torch
 from torch import Tensor
 
+from torchfabrics.checks import unchecked
 from torchfabrics.components import Spheres
 from torchfabrics.fabric import Fabric
 from torchfabrics.integrate import (
@@ -46,10 +65,13 @@ from torchfabrics.integrate import (
 
 from .config import TaskConfig, make_config
 from .rng import Draws
-from .scene import sphere_gaps
+from .scene import Slots, advance, bounce, fill, gaps, smallest
+from .scene import empty as empty_set
+from .scene import features as slot_features
 from .state import Scene, State
 
 ACTION_MODES = ("potential", "acceleration")
+PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
 
 
 @dataclass(frozen=True)
@@ -97,18 +119,20 @@ class Transition(NamedTuple):
     rejected: Tensor  # (B,) int64: proposals the safe steps rejected
     stalled: Tensor  # (B,) bool: a safe step held the row at rest
     whole: Tensor  # (B,) bool: every substep taken whole (then ``fast=True`` gives the safe step's result)
+    struck: Tensor  # (B,) bool: a substep hit and the robot could not have avoided it (module docstring)
 
 
 class Termination(NamedTuple):
     """Why episodes end, (B,) bool each."""
 
     success: Tensor  # within the success radius for hold_steps consecutive steps
-    collision: Tensor  # a substep ended with clearance <= 0
+    collision: Tensor  # a substep ended with clearance <= 0 that the robot could have avoided (not struck)
     limit_violation: Tensor  # a substep ended with limit margin <= 0
+    struck: Tensor  # a substep ended with clearance <= 0 that the robot could not have avoided (module docstring)
 
     @property
     def terminated(self) -> Tensor:
-        return self.success | (self.collision | self.limit_violation)
+        return self.success | (self.collision | self.limit_violation) | self.struck
 
 
 class StepResult(NamedTuple):
@@ -124,9 +148,9 @@ class StepResult(NamedTuple):
 class FabricTask:
     """A batched goal-reaching task on a fabric that is fixed by the task; the agent sets its forcing potential.
 
-    Subclasses set ``config_class``, ``dim`` (d), ``num_obstacles`` (K), ``draws`` (the ``Draws`` of a reset) and
-    implement ``setup`` (returns the ``Body``), ``build_fabric``, ``end_effector``, ``body_points``,
-    ``floor_heights`` and ``sample``.
+    Subclasses set ``config_class``, ``dim`` (d), ``num_obstacles`` (K, the sphere slots of the default layout),
+    ``draws`` (the ``Draws`` of a reset) and implement ``setup`` (returns the ``Body``), ``build_fabric``,
+    ``end_effector``, ``body_points``, ``floor_heights`` and ``sample``; ``scene_layout`` gives other scenes.
     """
 
     config_class: type[TaskConfig] = TaskConfig
@@ -134,6 +158,7 @@ class FabricTask:
     num_obstacles: int
     draws: Draws
     body: Body  # set from ``setup()``
+    layout: tuple[Slots, ...]  # set from ``scene_layout()``
 
     def __init__(self, action_mode: str = "potential", dtype=torch.float32, device="cpu", **config):
         if action_mode not in ACTION_MODES:
@@ -144,6 +169,7 @@ class FabricTask:
         self.config = make_config(self.config_class, config)
         self.safety = Safety()
         self.body = self.setup()
+        self.layout = self.scene_layout()
         self.fabric = self.build_fabric().to(dtype=dtype, device=self.device)
 
     # robot and scene (subclasses) ------------------------------------------------------------------
@@ -153,8 +179,17 @@ class FabricTask:
         raise NotImplementedError
 
     def build_fabric(self) -> Fabric:
-        """The task's fabric with inputs ``goal`` (B, d) and ``obstacles`` (Spheres)."""
+        """The task's fabric with inputs ``goal`` (B, d) and ``obstacles`` (``fabric_obstacles``)."""
         raise NotImplementedError
+
+    def scene_layout(self) -> tuple[Slots, ...]:
+        """The scenes' slot groups (``envs.scene.Slots``); default: ``num_obstacles`` static spheres, radii observed
+        over ``body.max_radius``."""
+        return (Slots("spheres", Spheres, self.num_obstacles, scale=self.body.max_radius),)
+
+    def fabric_obstacles(self, sets: tuple):
+        """The fabric's ``obstacles`` input from the perceived sets (default: the tuple of them)."""
+        return sets
 
     def end_effector(self, q: Tensor) -> Tensor:
         """(B, n) -> (B, d)."""
@@ -213,7 +248,27 @@ class FabricTask:
 
     @property
     def obs_dim(self) -> int:
-        return 2 * self.n + 3 * self.dim + self.num_obstacles * (self.dim + 2)
+        slots = sum(g.count * g.width(self.dim) for g in self.layout if g.perceived)
+        return 2 * self.n + 3 * self.dim + slots
+
+    def sets(self, scene: Scene, role: str) -> tuple:
+        """The scene's sets that are ``"measured"`` (physical) or ``"perceived"`` (given to the fabric, observed),
+        in layout order."""
+        return tuple(s for g, s in zip(self.layout, scene.obstacles, strict=True) if getattr(g, role))
+
+    def speed_limits(self, points: Tensor) -> Tensor:
+        """The robot's speed limit (B, P) (m/s) at its body points (B, P, d): how fast it can retreat there (the
+        struck test, module docstring); default: the fabric's speed target ``config.speed``."""
+        speed = float(getattr(self.config, "speed", 1.0))
+        return torch.full(points.shape[:2], speed, dtype=points.dtype, device=points.device)
+
+    def point_radii(self) -> Tensor | None:
+        """The body points' radii (P,) (m) against the obstacles; None: bare points."""
+        return None
+
+    def fixed_points(self) -> Tensor | None:
+        """(P,) bool: body points that no joint moves (no barrier, no clearance against static sets); None: none."""
+        return None
 
     @property
     def diagonal(self) -> float:
@@ -224,13 +279,18 @@ class FabricTask:
     def reset(self, keys: Tensor, options: dict | None = None) -> tuple[State, Tensor]:
         """Initial states and observations (B, obs_dim) of the episodes with keys (B,) int64.
 
-        ``options`` fixes parts of the scene for every reset env: ``goal`` (d,) or (B, d), ``centers``
-        (K', d) or (B, K', d) with ``radii`` (K',) or (B, K') (K' <= K; replaces all obstacles) and ``q``
-        (n,) or (B, n) (start configuration). Raises ValueError for a start that is not collision free.
+        ``options`` fixes parts of the scene for every reset env: ``goal`` (d,) or (B, d), ``q`` (n,) or (B, n)
+        (start configuration); ``centers`` (K', d) or (B, K', d) with ``radii`` (K',) or (B, K') (K' <= K): the
+        spheres of the first sphere group (today's envs: all obstacles; other groups are kept); ``obstacles``: one
+        obstacle set or a tuple of sets (``torchfabrics.components``) that replaces the scene's obstacles, each
+        filling the next slot group of its kind in layout order (batch 1 or B, at most the group's slots; moving
+        groups take velocities), every other group emptied (sensed groups are recomputed). Raises ValueError for a
+        start that is not collision free.
         """
         q, scene = self.sample(self.draws.draw(keys, self.dtype, self.device))
         if options:
             q, scene = self._apply_options(q, scene, dict(options))
+        scene = self.settle(scene, q)
         m = self.measure(q, scene)
         inside = (m.limit_margin > 0) & (m.clearance > 0)
         if not bool(inside.all()):
@@ -239,6 +299,27 @@ class FabricTask:
         zeros = torch.zeros_like(q)
         state = State(q, zeros, scene, torch.zeros(q.shape[0], dtype=torch.int64, device=self.device))
         return state, self.observation(state)
+
+    def settle(self, scene: Scene, q: Tensor) -> Scene:
+        """``scene`` made ready for the next step from the robot's configurations q (B, n): every moving physical group
+        bounced in its box (``bounce``: no position leaves it within the step), the sensed groups refreshed
+        (``sense``)."""
+        horizon, sets = self.config.substeps * self.config.dt, list(scene.obstacles)
+        for i, g in enumerate(self.layout):
+            if g.moving and g.measured and g.lo is not None:
+                lo, hi = (torch.tensor(v, dtype=self.dtype, device=self.device) for v in (g.lo, g.hi))
+                sets[i] = bounce(sets[i], lo, hi, horizon)
+        return self.sense(Scene(scene.goal, tuple(sets)), q)
+
+    def sense(self, scene: Scene, q: Tensor) -> Scene:
+        """``scene`` with its sensed groups computed from its physical ones, seen with the robot at q (B, n) (default:
+        none to compute)."""
+        return scene
+
+    @property
+    def moving(self) -> bool:
+        """Whether the scenes have moving obstacles."""
+        return any(g.moving for g in self.layout)
 
     def step(self, state: State, action: Tensor) -> StepResult:
         """One env step of B envs; ``action`` (B, A) (checked: see ``check_action``)."""
@@ -258,43 +339,82 @@ class FabricTask:
         )
 
     def command(self, scene: Scene, a: Tensor) -> Command:
-        """What actions a (B, A) in [-1, 1] command in the ``scene``s (module docstring)."""
+        """What actions a (B, A) in [-1, 1] command in the ``scene``s (module docstring); the inputs are the
+        obstacles at the scene's time (the step's first substep)."""
         cfg = self.config
         if self.action_mode == "acceleration":
             return Command(scene.goal, {}, cfg.accel_scale * a)
         target = torch.maximum(torch.minimum(scene.goal + cfg.target_scale * a, self.workspace_hi), self.workspace_lo)
-        return Command(target, {"goal": target, "obstacles": Spheres(scene.centers, scene.radii, scene.mask)}, None)
+        return Command(target, self._inputs(target, scene.obstacles), None)
+
+    def _inputs(self, target: Tensor, obstacles: tuple) -> dict:
+        perceived = tuple(s for g, s in zip(self.layout, obstacles, strict=True) if g.perceived)
+        return {"goal": target, "obstacles": self.fabric_obstacles(perceived)}
 
     def transition(self, state: State, a: Tensor, fast: bool = False) -> Transition:
         """Integrate one env step from ``state`` under actions a (B, A) in [-1, 1].
 
         Each substep is a safe step (``torchfabrics.integrate.safe_step``: barrier distances stay positive, energy
-        does not rise; rows near a boundary substep further, ``substeps``, ``stalled``), measured after it.
-        ``fast=True`` takes every substep whole without retrying (pure tensor code, what the compiled step runs):
-        its result equals the safe step's exactly where ``whole``."""
-        cfg, scene = self.config, state.scene
+        does not rise; rows near a boundary substep further, ``substeps``, ``stalled``), measured after it (moving
+        obstacles where they are then). ``fast=True`` takes every substep whole without retrying (pure tensor code,
+        what the compiled step runs): its result equals the safe step's exactly where ``whole``."""
+        cfg, scene, moving = self.config, state.scene, self.moving
         command, q, qd = self.command(scene, a), state.q, state.qd
         substeps = torch.zeros(q.shape[0], dtype=torch.int64, device=q.device)
         rejected, stalled = torch.zeros_like(substeps), torch.zeros_like(substeps, dtype=torch.bool)
-        whole = torch.ones_like(stalled)
+        whole, struck = torch.ones_like(stalled), torch.zeros_like(stalled)
         if command.accel is None:
-            first = evaluate(self.fabric, q, qd, command.inputs)
+            # a moving obstacle may have reached a row in an earlier step (struck): the safe step holds it, no raise
+            with unchecked() if moving else nullcontext():
+                first = evaluate(self.fabric, q, qd, command.inputs)
             energy = first.energy  # He + psi at the step's start state
         else:
             first, energy = None, 0.5 * (qd * qd).sum(-1)
         measured = ee = None  # the start state was measured by the previous step (or reset)
+        now = scene.obstacles  # the obstacles at the substep's start
         for k in range(cfg.substeps):
-            q, qd, first, report = self._substep(q, qd, first, command, fast)
+            sub = command
+            if moving and command.accel is None:
+                sub = command._replace(inputs=self._inputs(command.target, now)) if k else command
+                whole = whole & (first.barriers > 0).all(-1)  # an overrun row: the eager step holds it
+            q, qd, first, report = self._substep(q, qd, first, sub, fast)
             substeps, rejected = substeps + report.substeps, rejected + report.rejected
             stalled, whole = stalled | report.stalled, whole & (report.substeps == 1) & (report.rejected == 0)
             points, ee = self.kinematics(q) if k == cfg.substeps - 1 else (self.body_points(q), None)
-            m = self.measure(q, scene, points)
+            if moving:
+                now = advance(now, cfg.dt)
+                current = Scene(scene.goal, now)
+                m = self.measure(q, current, points)
+                struck = struck | ((m.clearance <= 0) & self.unavoidable(current, points, m))
+                if report.overrun is not None:
+                    struck = struck | report.overrun
+            else:
+                m = self.measure(q, scene, points)
             measured = m if measured is None else measured.worst(m)
         diff = ee - scene.goal
         distance = torch.sqrt((diff * diff).sum(-1))
         hold = torch.where(distance < cfg.success_radius, state.hold + 1, torch.zeros_like(state.hold))
-        new = State(q, qd, scene, hold)
-        return Transition(new, command, energy, measured, ee, distance, substeps, rejected, stalled, whole)
+        new = State(q, qd, self.settle(Scene(scene.goal, now), q) if moving else scene, hold)
+        return Transition(new, command, energy, measured, ee, distance, substeps, rejected, stalled, whole, struck)
+
+    def unavoidable(self, scene: Scene, points: Tensor, m: Measurement) -> Tensor:
+        """(B,) bool: the body points (B, P, d) touch (surface distance <= 0) a moving physical obstacle of ``scene``
+        that approaches faster than the robot's ``speed_limits`` there (n . v, n the unit normal from its core to
+        the point), or touch one while the robot is pinned at a joint limit (``m.limit_margin`` <= ``PINNED``)."""
+        B, P, d = points.shape
+        radii, limits = self.point_radii(), self.speed_limits(points)  # (P,) or None, (B, P)
+        Y = points.permute(2, 0, 1).unsqueeze(1)  # (d, 1, B, P): component-major (``Obstacles.core``)
+        faster = touch = torch.zeros(B, dtype=torch.bool, device=points.device)
+        for g, s in zip(self.layout, scene.obstacles, strict=True):
+            if not (g.moving and g.measured) or s.velocities is None or not s.count:
+                continue
+            dist, n, _ = s.core(Y)  # (K, B, P), (d, K, B, P)
+            gap = dist - s.sizes.T.unsqueeze(-1) - (0.0 if radii is None else radii)
+            contact = (gap <= 0) & s.active.T.unsqueeze(-1)  # (K, B, P)
+            approach = (n * s.velocities.permute(2, 1, 0).unsqueeze(-1)).sum(0)  # (K, B, P) m/s toward the point
+            faster = faster | (contact & (approach > limits)).any(0).any(-1)
+            touch = touch | contact.any(0).any(-1)
+        return faster | (touch & (m.limit_margin <= PINNED))
 
     def _substep(self, q: Tensor, qd: Tensor, first: Evaluation | None, command: Command, fast: bool) -> SafeStep:
         """One integrator step of ``dt`` from (q, qd) with the fabric's evaluation ``first`` there (None without a
@@ -313,13 +433,15 @@ class FabricTask:
         return safe_step(self.fabric, q, qd, cfg.dt, cfg.method, self.safety, first, **command.inputs)
 
     def termination(self, transition: Transition) -> Termination:
-        m = transition.measurement
-        return Termination(transition.state.hold >= self.config.hold_steps, m.clearance <= 0, m.limit_margin <= 0)
+        m, struck = transition.measurement, transition.struck
+        hit = m.clearance <= 0
+        return Termination(transition.state.hold >= self.config.hold_steps, hit & ~struck, m.limit_margin <= 0, struck)
 
     def reward(self, transition: Transition, termination: Termination) -> Tensor:
-        """(B,), in [-1 - collision_penalty, success_bonus]."""
+        """(B,), in [-1 - collision_penalty, success_bonus]: the penalty on a collision, a limit violation or a
+        strike."""
         cfg = self.config
-        violation = termination.collision | termination.limit_violation
+        violation = termination.collision | termination.limit_violation | termination.struck
         return (
             -transition.distance / self.diagonal
             + cfg.success_bonus * termination.success
@@ -335,6 +457,7 @@ class FabricTask:
             "success": termination.success,
             "collision": termination.collision,
             "joint_limit_violation": termination.limit_violation,
+            "struck": termination.struck,
             "min_clearance": m.clearance,
             "limit_margin": m.limit_margin,
             "energy": t.energy,
@@ -362,23 +485,34 @@ class FabricTask:
 
     # measurements --------------------------------------------------------------------------------
     def observation(self, state: State, ee: Tensor | None = None) -> Tensor:
-        """Observations (B, obs_dim) in [-1, 1] (layout in the env docstrings); ``ee``: the end effector if known."""
+        """Observations (B, obs_dim) in [-1, 1] (layout in the env docstrings): joints, velocities, end effector, goal,
+        goal - end effector, then each perceived slot group's ``envs.scene.features`` in its fixed slots (layout
+        order); ``ee``: the end effector if known."""
         q, scene = state.q, state.scene
         mid, half = 0.5 * (self.workspace_hi + self.workspace_lo), 0.5 * (self.workspace_hi - self.workspace_lo)
         ee, goal = self.end_effector(q) if ee is None else ee, scene.goal
-        mask = scene.mask.to(q.dtype)
-        radius = (scene.radii / self.body.max_radius)[..., None]
-        obstacles = torch.cat([(scene.centers - mid) / half, radius, torch.ones_like(radius)], -1)
-        obstacles = obstacles * mask[..., None]  # (B, K, d + 2): zeros in empty slots
         parts = [
             self.joint_features(q),
             torch.tanh(state.qd / self.config.speed_scale),
             (ee - mid) / half,
             (goal - mid) / half,
             (goal - ee) / (2 * half),
-            obstacles.flatten(1),
         ]
+        for g, s in zip(self.layout, scene.obstacles, strict=True):
+            if g.perceived and g.count:
+                parts.append(slot_features(s, g, mid, half))  # (B, K F): zeros in empty slots
         return torch.cat(parts, -1).clamp(-1.0, 1.0)
+
+    def observation_names(self) -> list[str]:
+        """The name of every observation entry (obs_dim): ``q0``.., ``qd0``.., ``ee_x``.., ``goal_x``..,
+        ``goal_minus_ee_x``.., then ``<group>[<slot>].<feature>`` per perceived slot group."""
+        axes = "xyzw"[: self.dim]
+        names = [f"q{i}" for i in range(self.n)] + [f"qd{i}" for i in range(self.n)]
+        names += [f"{part}_{c}" for part in ("ee", "goal", "goal_minus_ee") for c in axes]
+        for g in self.layout:
+            if g.perceived:
+                names += [f"{g.name}[{k}].{f}" for k in range(g.count) for f in g.feature_names(self.dim)]
+        return names
 
     def joint_features(self, q: Tensor) -> Tensor:
         """The observed joint angles (B, n) in [-1, 1]: 2 (q - lower) / (upper - lower) - 1."""
@@ -389,10 +523,11 @@ class FabricTask:
         return Measurement(self.clearance(q, scene, points), self.limit_margin(q))
 
     def clearance(self, q: Tensor, scene: Scene, points: Tensor | None = None) -> Tensor:
-        """Smallest surface distance (B,) of the body points (B, P, d) (default: ``body_points(q)``) to the
-        obstacles and of the floor points to the floor (m); +inf with neither."""
+        """Smallest signed surface distance (B,) of the body points (B, P, d) (default: ``body_points(q)``, radii
+        ``point_radii``) to the physical obstacles (``Obstacles.signed_distance``; ``fixed_points`` left out against
+        static sets) and of the floor points to the floor (m); +inf with neither."""
         points = self.body_points(q) if points is None else points
-        clearance = sphere_gaps(points, scene.centers, scene.radii, scene.mask).flatten(1).amin(-1)
+        clearance = smallest(gaps(self.sets(scene, "measured"), points, self.point_radii(), self.fixed_points()))
         heights = self.floor_heights(q)
         return clearance if heights is None else torch.minimum(clearance, heights.amin(-1))
 
@@ -401,10 +536,11 @@ class FabricTask:
         return torch.minimum(q - self.lower, self.upper - q).amin(-1)
 
     def _apply_options(self, q: Tensor, scene: Scene, options: dict) -> tuple[Tensor, Scene]:
-        unknown = sorted(set(options) - {"goal", "centers", "radii", "q"})
+        valid = ["centers", "goal", "obstacles", "q", "radii"]
+        unknown = sorted(set(options) - set(valid))
         if unknown:
-            raise ValueError(f"unknown reset option(s) {unknown}; valid: ['centers', 'goal', 'q', 'radii']")
-        B, K, d = q.shape[0], self.num_obstacles, self.dim
+            raise ValueError(f"unknown reset option(s) {unknown}; valid: {valid}")
+        B, d = q.shape[0], self.dim
 
         def batched(name: str, shape: tuple[int, ...]) -> Tensor:
             v = torch.as_tensor(options[name], dtype=self.dtype, device=self.device)
@@ -414,16 +550,22 @@ class FabricTask:
                 raise ValueError(f"options[{name!r}] must be finite with shape {shape[1:]} or {shape}")
             return v
 
-        goal, centers, radii, mask = scene.goal, scene.centers, scene.radii, scene.mask
+        goal, sets = scene.goal, list(scene.obstacles)
         if "q" in options:
             q = batched("q", (B, self.n)).clone()
         if "goal" in options:
             goal = batched("goal", (B, d))
             if not bool(((goal >= self.workspace_lo) & (goal <= self.workspace_hi)).all()):
                 raise ValueError("options['goal'] must lie inside the workspace box")
+        if "obstacles" in options:
+            sets = self._option_sets(options["obstacles"], B)
         if ("centers" in options) != ("radii" in options):
             raise ValueError("options 'centers' and 'radii' must be given together")
         if "centers" in options:
+            group = next((i for i, g in enumerate(self.layout) if g.kind is Spheres and g.role != "sensed"), None)
+            if group is None:
+                raise ValueError("options 'centers' and 'radii' need a sphere slot group; this task has none")
+            K = self.layout[group].count
             shape = tuple(torch.as_tensor(options["radii"]).shape)
             k = shape[-1] if shape else -1
             if not 0 <= k <= K:
@@ -431,7 +573,24 @@ class FabricTask:
             c, r = batched("centers", (B, k, d)), batched("radii", (B, k))
             if not bool((r > 0).all()):
                 raise ValueError("options['radii'] must be > 0")
-            centers = torch.cat([c, torch.zeros(B, K - k, d, dtype=self.dtype, device=self.device)], 1)
-            radii = torch.cat([r, torch.ones(B, K - k, dtype=self.dtype, device=self.device)], 1)
-            mask = (torch.arange(K, device=self.device) < k).expand(B, K)
-        return q, Scene(goal, centers, radii, mask)
+            given = Spheres(c, r, torch.ones(B, k, dtype=torch.bool, device=self.device))
+            g = self.layout[group]
+            sets[group] = fill(g, given, B, d, self.dtype, self.device, "options['centers']")
+        return q, Scene(goal, tuple(sets))
+
+    def _option_sets(self, value, batch: int) -> list:
+        """The scene's sets from ``options['obstacles']`` (see ``reset``)."""
+        from torchfabrics.components import as_obstacle_sets
+
+        given = as_obstacle_sets(value, "options['obstacles']")
+        sets = [empty_set(g, batch, self.dim, self.dtype, self.device) for g in self.layout]
+        used = [g.role == "sensed" for g in self.layout]
+        for i, s in enumerate(given):
+            name = "options['obstacles']" if len(given) == 1 else f"options['obstacles'][{i}]"
+            group = next((j for j, g in enumerate(self.layout) if not used[j] and isinstance(s, g.kind)), None)
+            if group is None:
+                kinds = [f"{g.name}: {g.kind.__name__}" for g, u in zip(self.layout, used, strict=True) if not u]
+                raise ValueError(f"{name} ({type(s).__name__}) has no free slot group of its kind; free: {kinds}")
+            used[group] = True
+            sets[group] = fill(self.layout[group], s, batch, self.dim, self.dtype, self.device, name)
+        return sets

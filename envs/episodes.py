@@ -14,9 +14,11 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from torchfabrics import tree
+
 from .core import FabricTask, StepResult
 from .rng import episode_key
-from .state import State, tree_cat
+from .state import State
 
 Policy = Callable[[State, Tensor], Tensor]  # policy(state, observations (B, obs_dim)) -> actions (B, A)
 
@@ -52,11 +54,12 @@ class Episodes:
 
     start: State  # the start states (their scenes: goals and obstacles)
     success: Tensor  # bool: reached the goal (info["success"])
-    collision: Tensor  # bool: had a step with info["collision"] (an obstacle or the floor)
+    collision: Tensor  # bool: had a step with info["collision"] (an obstacle or the floor; avoidable)
     violation: Tensor  # bool: had a step with info["joint_limit_violation"]
     steps: Tensor  # int64: steps to the success (0 without one)
     returns: Tensor  # float64: the undiscounted return
     min_clearance: Tensor  # the smallest clearance over the episode (+inf without obstacles and floor)
+    struck: Tensor  # bool: had a step with info["struck"] (a moving obstacle it could not escape)
 
 
 def first_episodes(task: FabricTask, seed: int, count: int, policy: Policy, batch: int | None = None) -> Episodes:
@@ -71,14 +74,14 @@ def first_episodes(task: FabricTask, seed: int, count: int, policy: Policy, batc
     for first in range(0, count, size):
         seeds = seed + first + torch.arange(min(size, count - first), dtype=torch.int64)
         parts.append(_totals(task, episode_key(seeds, torch.zeros_like(seeds)).to(task.device), policy))
-    return tree_cat(parts)
+    return tree.cat(parts)
 
 
 def _totals(task: FabricTask, keys: Tensor, policy: Policy) -> Episodes:
     for step in episode_steps(task, keys, policy):
         info, active = step.result.info, step.active
         if step.t == 0:
-            start, success, collision, violation = step.state, *(torch.zeros_like(active) for _ in range(3))
+            start, success, collision, violation, struck = step.state, *(torch.zeros_like(active) for _ in range(4))
             steps = torch.zeros(active.shape, dtype=torch.int64, device=active.device)
             returns = torch.zeros(active.shape, dtype=torch.float64, device=active.device)
             clearance = torch.full_like(info["min_clearance"], float("inf"))
@@ -86,6 +89,7 @@ def _totals(task: FabricTask, keys: Tensor, policy: Policy) -> Episodes:
         steps = torch.where(reached, step.t + 1, steps)
         success, collision = success | reached, collision | (active & info["collision"])
         violation = violation | (active & info["joint_limit_violation"])
+        struck = struck | (active & info["struck"])
         returns = returns + torch.where(active, step.result.reward.double(), 0.0)
         clearance = torch.where(active, torch.minimum(clearance, info["min_clearance"]), clearance)
-    return Episodes(start, success, collision, violation, steps, returns, clearance)
+    return Episodes(start, success, collision, violation, steps, returns, clearance, struck)

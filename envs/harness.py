@@ -12,11 +12,15 @@ from .episodes import first_episodes
 
 @dataclass
 class StressResult:
-    """Totals of a stress run: env steps, violating steps, fabric raises (a state left the interior inside a
-    step), the smallest clearance / limit margin seen (m or rad) and the largest |qd| component."""
+    """Totals of a stress run: env steps, violating steps (``collision`` or ``joint_limit_violation``: what the
+    robot could have avoided), struck steps (``struck``: a moving obstacle it could not escape, see
+    ``envs.core``), fabric raises (a state left the interior inside a step), the smallest clearance / limit margin
+    seen (m or rad; measured on the true body: link spheres against the exact shapes) and the largest |qd|
+    component."""
 
     steps: int = 0
     violations: int = 0
+    struck: int = 0
     raises: int = 0
     min_clearance: float = float("inf")
     min_limit_margin: float = float("inf")
@@ -47,6 +51,7 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0) -> StressRes
             continue
         result.steps += env.num_envs
         result.violations += int((info["collision"] | info["joint_limit_violation"]).sum())
+        result.struck += int(info["struck"].sum())
         result.min_clearance = min(result.min_clearance, float(info["min_clearance"].min()))
         result.min_limit_margin = min(result.min_limit_margin, float(info["limit_margin"].min()))
         result.max_speed = max(result.max_speed, float(np.abs(info["qd"]).max()))
@@ -64,4 +69,4 @@ def first_episode_success(env: FabricVectorEnv, policy, seed: int = 0) -> tuple[
     ``envs.episodes.first_episodes``); returns success (N,) bool and whether the episode had a trap scene (N,) bool
     (its first obstacle slot, the trap's, is active)."""
     episodes = first_episodes(env.task, seed, env.num_envs, lambda state, obs: policy(env.task, state))
-    return episodes.success.cpu().numpy(), episodes.start.scene.mask[:, 0].cpu().numpy()
+    return episodes.success.cpu().numpy(), episodes.start.scene.obstacles[0].active[:, 0].cpu().numpy()

@@ -1,4 +1,5 @@
-"""torchfabrics/PandaReach-v0: a 7-dof Franka Panda reaching among sphere obstacles (incl. a sphere-wall trap)."""
+"""torchfabrics/PandaReach-v0: a 7-dof Franka Panda reaching among sphere obstacles (incl. a sphere-wall trap), and
+optionally a table, a shelf, moving spheres and a depth camera's point cloud."""
 
 from __future__ import annotations
 
@@ -8,18 +9,21 @@ import torch
 from torch import Tensor
 
 from torchfabrics import checks
+from torchfabrics.components import Spheres
 from torchfabrics.robots import Robot, load_panda
 
 from .base import FabricEnv, FabricVectorEnv
 from .rng import Draws
 from .robot_reach import RobotReachConfig, RobotReachTask
-from .scene import centered, fit_circles, span, sphere_gaps
+from .scene import centered, fit_circles, gaps, span
 from .state import Scene
 
 ROWS, COLUMNS = 3, 2  # the trap wall's spheres in a vertical plane through the base axis
 WALL = ROWS * COLUMNS  # obstacle slots 0..5
 EXTRA = 2  # random spheres (slots 6..7)
 TURN_STEP, TURN_STEPS = 0.05, 10  # rad: trap starts turn from the wall in up to 10 steps of 0.05 (see turn_from)
+SHELF_TURN = (1.1, 1.7)  # rad: shelf scenes start joint 1 this far from the shelf's yaw (to the side that keeps
+SHELF_TURN_LIMIT = 2.6  # it within +-2.6 rad)
 DRAWS = Draws(
     trap=(),  # a trap scene if < trap_fraction
     side=(),  # the start's side of the wall
@@ -85,30 +89,37 @@ class PandaReachTask(RobotReachTask):
         lo, hi = (torch.tensor(v, dtype=torch.float64) for v in (c.workspace_lo, c.workspace_hi))
         return lo, hi, max(c.wall_radius, c.extra_radius[1])
 
-    def turn_from(self, q: Tensor, wall: Tensor, turn: Tensor, side: Tensor) -> Tensor:
-        """Starts ``q`` (B, 7) whose link spheres come within ``wall_clearance`` of the ``wall`` spheres (B, WALL, 3)
-        turned further away by joint 1 (by ``side`` (B,) x TURN_STEP, up to TURN_STEPS times), where ``turn`` (B,):
-        the spheres cover the real links (up to 3.4 cm past them), and the forearm of a start 0.75 rad from the wall
-        can reach into it."""
+    def turn_from(self, q: Tensor, sets: tuple, turn: Tensor, side: Tensor) -> Tensor:
+        """Starts ``q`` (B, 7) whose link spheres come within ``wall_clearance`` of the obstacle ``sets`` (the trap
+        wall's spheres, the shelf) turned further away by joint 1 (by ``side`` (B,) x TURN_STEP, up to TURN_STEPS
+        times), where ``turn`` (B,): the spheres cover the real links (up to 3.4 cm past them), and the forearm of a
+        start 0.75 rad from the wall can reach into it."""
         c, steps = self.config, torch.arange(TURN_STEPS + 1, dtype=q.dtype, device=q.device)
         angle = side[:, None] * TURN_STEP * steps  # (B, T): joint 1 turns the whole arm about the base z axis
         cos, sin = angle.cos()[..., None], angle.sin()[..., None]  # (B, T, 1)
         x, y, z = self.body_points(q)[:, None].unbind(-1)  # (B, 1, S) each
         turned = torch.stack([cos * x - sin * y, sin * x + cos * y, z.expand_as(cos * x)], -1)  # (B, T, S, 3)
         B, T, S = turned.shape[:3]
-        radii = torch.full(wall.shape[:2], c.wall_radius, dtype=q.dtype, device=q.device)
-        everywhere = torch.ones_like(radii, dtype=torch.bool)
-        gap = sphere_gaps(turned.flatten(1, 2), wall, radii, everywhere, self.sphere_radii.repeat(T))  # (B, T S, W)
+        fixed = None if self.body.fixed is None else self.body.fixed.repeat(T)
+        gap = gaps(sets, turned.flatten(1, 2), self.sphere_radii.repeat(T), fixed)  # (B, T S, K)
         clear = gap.view(B, T, -1).amin(-1) >= c.wall_clearance  # (B, T)
         first = torch.where(clear.any(-1), clear.to(torch.int8).argmax(-1), T - 1)  # the first clear turn
         q = q.clone()
         q[:, 0] += torch.where(turn, angle.gather(1, first[:, None])[:, 0], torch.zeros_like(q[:, 0]))
         return q
 
+    def setup(self):
+        body = super().setup()
+        extra = self.scene_draws()
+        if self.config.shelf:
+            extra = {"shelf": (6,), **extra}
+        self.draws = Draws(**DRAWS.shapes, **extra) if extra else DRAWS
+        return body
+
     def sample(self, u) -> tuple[Tensor, Scene]:
         c, B = self.config, u.trap.shape[0]
         dtype, device = u.trap.dtype, u.trap.device
-        trap = u.trap < c.trap_fraction  # (B,)
+        trap = (u.trap < c.trap_fraction) & (not c.shelf)  # (B,): shelf scenes have no trap wall
         side = torch.where(u.side < 0.5, -1.0, 1.0).to(dtype)  # (B,): the start's side of the wall
         wall_yaw = span(u.wall_yaw, -c.wall_yaw, c.wall_yaw)
         # trap: start and goal on either side of the wall; open: anywhere in front
@@ -117,6 +128,14 @@ class PandaReachTask(RobotReachTask):
         goal_rho = torch.where(trap, span(u.goal_distance, *c.goal_distance), span(u.goal_distance, 0.3, 0.7))
         goal_z = torch.where(trap, span(u.goal_height, *c.goal_height), span(u.goal_height, 0.1, 0.7))
         goal = torch.stack([goal_rho * goal_yaw.cos(), goal_rho * goal_yaw.sin(), goal_z], -1)  # (B, 3)
+        shelf = None
+        if c.shelf:  # the shelf faces the base at the goal's yaw, the goal in a compartment, the start turned away
+            front = span(u.shelf[:, 0], *c.shelf_distance)
+            goal = self.shelf_goal(goal_yaw, front, u.shelf[:, 1:5])
+            shelf = self.shelf_boxes(goal_yaw, front)
+            away = span(u.shelf[:, 5], *SHELF_TURN)
+            side = torch.where((goal_yaw + side * away).abs() > SHELF_TURN_LIMIT, -side, side)
+            start_yaw = goal_yaw + side * away
         start = torch.as_tensor(c.start, dtype=dtype, device=device)
         q = torch.cat([start_yaw[:, None], start[1:] + c.start_noise * (2 * u.start_noise - 1)], -1)  # (B, 7)
         # the trap wall: ROWS x COLUMNS spheres in the vertical plane at wall_yaw
@@ -125,7 +144,10 @@ class PandaReachTask(RobotReachTask):
         zs = z[:, None] + centered(ROWS, c.wall_spacing, rho).repeat(COLUMNS)
         direction = torch.stack([wall_yaw.cos(), wall_yaw.sin()], -1)  # (B, 2)
         wall = torch.cat([rhos[..., None] * direction[:, None], zs[..., None]], -1)  # (B, WALL, 3)
-        q = self.turn_from(q, wall, trap, side)
+        wall_spheres = Spheres(wall, torch.full((B, WALL), c.wall_radius, dtype=dtype, device=device))
+        q = self.turn_from(q, (wall_spheres,), trap, side)
+        if shelf is not None:
+            q = self.turn_from(q, (shelf,), torch.ones_like(trap), side)
         # random spheres: near the start-goal segment in open scenes, anywhere in front in trap scenes
         e = u.extra  # (B, EXTRA, 5)
         ee = self.end_effector(q)
@@ -142,7 +164,7 @@ class PandaReachTask(RobotReachTask):
         free = torch.cat([self.body_points(q), goal[:, None]], 1)  # (B, S + 1, 3)
         room = torch.full_like(radii, float("inf"))
         radii, mask = fit_circles(centers, radii, mask, WALL, free, room, c)
-        return q, Scene(goal, centers, radii, mask)
+        return q, self.compose(u, q, goal, Spheres(centers, radii, mask), shelf)
 
 
 class PandaReachEnv(FabricEnv):
@@ -186,6 +208,21 @@ class PandaReachEnv(FabricEnv):
     | 20-22 | goal - TCP | / (1.6, 2.0, 1.2) |
     | 23-62 | 8 sphere slots: center x, y, z, radius, active | as the goal, radius / 0.12 m, 1; 0 if empty |
 
+    Scene options (``RobotReachConfig``, m) append slot groups in this order, each slot holding its kind's
+    ``Obstacles.features`` (positions as the goal, lengths and velocities scaled, a last 1; zeros when empty;
+    static groups without the velocity columns); ``task.observation_names()`` names every entry:
+
+    | Group | Option | Slots x features |
+    |-------|--------|------------------|
+    | table | ``table="plane"`` | 1 x 5: normal x, y, z, offset from the workspace center / 1.0 m, active |
+    | table | ``table="box"`` | 1 x 13: center (3), half extents / 1.0 m (3), first two body axes (6), active |
+    | shelf | ``shelf=True`` | (``shelf_levels`` + 4) x 13 boxes (boards bottom to top, sides, back), lengths / 0.5 m |
+    | moving | ``moving=M`` | M x 8: center (3), radius / ``moving_radius[1]``, velocity / ``moving_speed``, active |
+    | cloud | ``point_cloud=N`` | N x 5 (x 8 with moving spheres: + velocity): point (3), radius (0), active |
+
+    With ``point_cloud`` the spheres, table, shelf and moving groups are the true scene only (measured, not observed,
+    not given to the fabric): obs_dim = 23 + 5 N (8 N). E.g. ``table="box", shelf=True``: 63 + 13 + 78 = 154.
+
     ## Rewards
 
     r = -|tcp - goal| / 2.83 + 5 [success] - 5 [violation], in [-6, 5] (2.83 m = the workspace diagonal).
@@ -201,22 +238,39 @@ class PandaReachEnv(FabricEnv):
     (radius 0.05-0.12 m): near the segment from the TCP to the goal in open episodes, anywhere in front in trap
     episodes; they keep 0.15 m from the start's link-sphere centers, the goal, each other and the wall.
 
+    Scene options: ``table`` (a plane or a 5 cm box top at z = ``table_height``, default 0: the base stands on it,
+    its base spheres reach into it and count against no static obstacle, as in the fabric); ``shelf`` (a shelf of
+    boxes facing the base at the goal's yaw, its front 0.42-0.52 m out, 0.7 x 0.35 x 1.0 m with 2 compartments,
+    standing on the table; the goal 6-14 cm inside a compartment, 0.1 m from its boards; the start turned 1.1-1.7 rad
+    away; no trap wall); ``moving`` spheres (radius 5-10 cm, speed uniform in [0, ``moving_speed`` = 0.3 m/s], a
+    random direction, starting 0.15 m clear of the start's link spheres and of the goal, bouncing in the workspace
+    box above the table: a velocity component that would carry a center out within the next step turns inward, so
+    within a step each moves on the straight line the fabric predicts; obstacles pass through each other);
+    ``point_cloud`` (N rays of a depth camera at ``camera`` looking at ``camera_target``, traced to the true
+    surfaces, cropped to the workspace box, the base filtered out; recomputed every step with moving spheres).
+
     ## Episode End
 
-    Termination: success (TCP within 0.05 m of the goal for 5 consecutive steps) or a violation (a link sphere
-    inside an obstacle, two spheres of a self-collision pair touching, or a joint limit crossed; only in
-    acceleration mode). Truncation: 100 steps (5 s).
+    Termination: success (TCP within 0.05 m of the goal for 5 consecutive steps), a violation (``collision``: a
+    link sphere inside an obstacle or two spheres of a self-collision pair touching, that the robot could have
+    avoided; ``joint_limit_violation``; both only in acceleration mode), or ``struck`` (a moving sphere reached the
+    robot where it could not get away: the safe step reported it overrun, or the sphere approached faster than the
+    arm's speed limit there, 1.5 rad/s x the point's distance from the base, or the arm was pinned at a joint
+    limit; ``envs.core``). Truncation: 100 steps (5 s).
 
     One step is 1 safe semi-implicit Euler step of dt = 0.05 s (see ``PointMassEnv``; any integrator and dt <= 0.1 s
-    keep the guarantee). ``info`` as ``PointMassEnv``; ``min_clearance`` is the smallest surface distance
-    between link spheres and obstacles and between the spheres of the self-collision pairs (m).
+    keep the guarantee). ``info`` as ``PointMassEnv`` (with ``struck``); ``min_clearance`` is the smallest signed
+    surface distance between the link spheres and the true obstacles (exact shapes; the base's spheres against
+    moving ones only) and between the spheres of the self-collision pairs (m): the link spheres cover the links, so
+    it is a lower bound on the true body's clearance.
 
     ## Arguments
 
     ``gymnasium.make("torchfabrics/PandaReach-v0", action_mode="potential", render_mode=None,
     dtype=torch.float32, device="cpu", **config)``; ``config`` overrides ``PandaReachConfig`` fields.
-    ``reset(options=...)`` fixes ``goal`` (3,), ``q`` (7,), ``centers`` (K', 3) with ``radii`` (K',).
-    ``render()`` draws a 3-D view (obstacles, goal, joint origins and TCP).
+    ``reset(options=...)`` fixes ``goal`` (3,), ``q`` (7,), ``centers`` (K', 3) with ``radii`` (K',) (the sphere
+    slots) or ``obstacles`` (obstacle sets filling the slot groups of their kinds, ``FabricTask.reset``).
+    ``render()`` draws a 3-D view (every obstacle kind, goal, joint origins and TCP).
 
     ## Version History
 

@@ -9,7 +9,7 @@ import torch
 from torch import Tensor
 
 from torchfabrics import checks
-from torchfabrics.components import closest_on_segments, segment_gaps
+from torchfabrics.components import Spheres, closest_on_segments, segment_gaps
 from torchfabrics.fabric import Fabric
 from torchfabrics.maps import TaskMap
 from torchfabrics.presets import PlanarArmFabric, planar_arm_fabric
@@ -150,11 +150,16 @@ class PlanarArmTask(FabricTask):
 
     def clearance(self, q: Tensor, scene: Scene, points: Tensor | None = None) -> Tensor:
         """The true link clearance (B,) (m): the smallest surface distance of a link segment (between the
-        ``points`` (B, n + 1, 2), default: ``body_points(q)``) to an active circle, and of a joint or the tip to
-        the floor."""
+        ``points`` (B, n + 1, 2), default: ``body_points(q)``) to an active circle (the scene's ``Spheres``: links
+        against circles are planar, ``segment_gaps``), and of a joint or the tip to the floor."""
         vertices = self.body_points(q) if points is None else points
-        gaps = segment_gaps(vertices[:, :-1], vertices[:, 1:], scene.centers, scene.radii, scene.mask)  # (B, n, K)
+        c = scene.spheres
+        gaps = segment_gaps(vertices[:, :-1], vertices[:, 1:], c.centers, c.radii, c.active)  # (B, n, K)
         return torch.minimum(gaps.flatten(1).amin(-1), vertices[..., 1].amin(-1))
+
+    def fabric_obstacles(self, sets: tuple) -> Spheres:
+        """The circles (``SegmentObstacles`` takes one ``Spheres`` set: the planar links against circles)."""
+        return sets[0]
 
     def skeleton(self, q: Tensor) -> Tensor:
         return self.body_points(q)
@@ -192,7 +197,7 @@ class PlanarArmTask(FabricTask):
         _, nearest = closest_on_segments(vertices[:, :-1], vertices[:, 1:], centers)  # (B, n, K, 2)
         free = torch.cat([nearest.flatten(1, 2), goal[:, None]], 1)  # (B, n K + 1, 2): the start arm and the goal
         radii, mask = fit_circles(centers, radii, mask, WALL, free, centers[..., 1] - c.gap, c)  # room to the floor
-        return q, Scene(goal, centers, radii, mask)
+        return q, Scene(goal, (Spheres(centers, radii, mask),))
 
 
 class PlanarArmEnv(FabricEnv):
@@ -259,7 +264,8 @@ class PlanarArmEnv(FabricEnv):
 
     ``gymnasium.make("torchfabrics/PlanarArm-v0", action_mode="potential", render_mode=None,
     dtype=torch.float32, device="cpu", **config)``; ``config`` overrides ``PlanarArmConfig`` fields.
-    ``reset(options=...)`` fixes ``goal`` (2,), ``q`` (3,), ``centers`` (K', 2) with ``radii`` (K',).
+    ``reset(options=...)`` fixes ``goal`` (2,), ``q`` (3,), ``centers`` (K', 2) with ``radii`` (K',) or ``obstacles``
+    (a ``Spheres`` set of up to 6 circles: links against circles are planar, ``SegmentObstacles``).
 
     ## Version History
 

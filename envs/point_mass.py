@@ -8,6 +8,7 @@ from dataclasses import dataclass
 import torch
 from torch import Tensor
 
+from torchfabrics.components import Spheres
 from torchfabrics.fabric import Fabric
 from torchfabrics.presets import PointMassFabric, point_mass_fabric
 
@@ -132,7 +133,7 @@ class PointMassTask(FabricTask):
         room = c.limit - centers.abs().amax(-1) - c.gap  # (B, K): keep a passage to the walls
         free = torch.stack([start, goal], 1)  # (B, 2, 2)
         radii, mask = fit_circles(centers, radii, mask, CUP, free, room, c)
-        return start, Scene(goal, centers, radii, mask)
+        return start, Scene(goal, (Spheres(centers, radii, mask),))
 
 
 class PointMassEnv(FabricEnv):
@@ -194,7 +195,8 @@ class PointMassEnv(FabricEnv):
     a boundary split theirs, ``info["substeps"]`` counts the integration steps, ``info["stalled"]`` flags a row held
     at rest). Any integrator and dt <= 0.1 s keep the guarantee (tested).
 
-    ``info``: ``q``, ``qd``, ``success``, ``collision``, ``joint_limit_violation``, ``min_clearance``
+    ``info``: ``q``, ``qd``, ``success``, ``collision``, ``joint_limit_violation``, ``struck`` (a moving obstacle
+    reached it where it could not get away; never in this env's static scenes, ``envs.core``), ``min_clearance``
     (smallest circle surface distance over the step's substeps, m), ``limit_margin`` (m), ``energy`` (He + psi
     of the fabric at the step's start state under this step's potential; 1/2 |qd|^2 in acceleration mode),
     ``distance``, ``target``, ``action_clipped``.
@@ -204,7 +206,8 @@ class PointMassEnv(FabricEnv):
     ``gymnasium.make("torchfabrics/PointMass-v0", action_mode="potential", render_mode=None,
     dtype=torch.float32, device="cpu", **config)``; ``config`` overrides ``PointMassConfig`` fields (e.g.
     ``trap_fraction=1.0``, ``substeps=4``); an unknown name raises TypeError. ``reset(options=...)`` fixes
-    ``goal`` (2,), ``q`` (2,), ``centers`` (K', 2) with ``radii`` (K',).
+    ``goal`` (2,), ``q`` (2,), ``centers`` (K', 2) with ``radii`` (K',) or ``obstacles`` (a ``Spheres`` set of up to
+    10 circles).
 
     ## Version History
 

@@ -1,6 +1,7 @@
 """Scripted policies on the pure core, for baselines and the guarantee tests: ``policy(task, state, gen) -> (B, A)``.
 
-They read the true state (goal, obstacles), so they are references, not agents.
+They read the true state (goal, the physical obstacle sets of any kind, through the obstacle protocol), so they are
+references, not agents. ``waypoint`` (planar detours around circles) needs a scene of spheres only.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import math
 import torch
 from torch import Tensor
 
-from torchfabrics.components import sphere_gap
+from torchfabrics.components import Boxes, Capsules, Planes, Points, Spheres, sphere_gap
 
 from .core import FabricTask
 from .state import State
@@ -33,12 +34,50 @@ def bang_bang(task: FabricTask, state: State, gen: torch.Generator | None = None
     return (2.0 * b - 1).to(dtype=task.dtype, device=task.device)
 
 
+PLANE_DEPTH = 0.1  # m: a plane's anchor lies this far behind its surface
+
+
+def anchors(s, points: Tensor) -> Tensor:
+    """A point inside each obstacle of the set ``s`` (B, K, d) for the points (B, d) it is aimed from: the center of a
+    sphere or box, a capsule's midpoint, a cloud point, the point ``PLANE_DEPTH`` behind a plane below ``points``."""
+    if isinstance(s, Spheres | Boxes):
+        return s.centers
+    if isinstance(s, Points):
+        return s.points
+    if isinstance(s, Capsules):
+        return 0.5 * (s.starts + s.ends)
+    if isinstance(s, Planes):
+        height = (s.normals * points[:, None]).sum(-1) - s.offsets  # (B, K)
+        return points[:, None] - (height + PLANE_DEPTH)[..., None] * s.normals
+    raise TypeError(f"no anchor for obstacle sets of kind {type(s).__name__}")
+
+
+def tops(s) -> Tensor:
+    """The highest z (B, K) (m) of each obstacle of the 3-D set ``s`` (-inf for a plane: nothing to lift over)."""
+    if isinstance(s, Spheres):
+        return s.centers[..., 2] + s.radii
+    if isinstance(s, Points):
+        return s.points[..., 2] + s.sizes
+    if isinstance(s, Capsules):
+        return torch.maximum(s.starts[..., 2], s.ends[..., 2]) + s.radii
+    if isinstance(s, Boxes):
+        reach = s.half_extents if s.rotations is None else (s.rotations[..., 2, :].abs() * s.half_extents)
+        return s.centers[..., 2] + reach.sum(-1)
+    if isinstance(s, Planes):
+        return torch.full_like(s.offsets, -math.inf)
+    raise TypeError(f"no top for obstacle sets of kind {type(s).__name__}")
+
+
 def adversarial_targets(task: FabricTask, state: State) -> Tensor:
-    """Targets (B, 3, d) that push toward a violation: the nearest obstacle's center, the workspace corner
-    beyond the nearest limits, and a point far beyond the robot, away from the nearest obstacle."""
-    scene, ee = state.scene, task.end_effector(state.q)
-    gap = sphere_gap(ee[:, None], scene.centers, scene.radii, scene.mask)  # (B, K)
-    nearest = scene.centers[torch.arange(ee.shape[0]), gap.argmin(-1)]  # (B, d) (slot 0 if none is active)
+    """Targets (B, 3, d) that push toward a violation: inside the nearest physical obstacle (its ``anchors``), the
+    workspace corner beyond the nearest limits, and a point far beyond the robot, away from the nearest obstacle."""
+    sets, ee = task.sets(state.scene, "measured"), task.end_effector(state.q)
+    if sets:
+        gap = torch.cat([s.signed_distance(ee[:, None])[:, 0] for s in sets], -1)  # (B, K) over every set's slots
+        points = torch.cat([anchors(s, ee) for s in sets], 1)  # (B, K, d)
+        nearest = points[torch.arange(ee.shape[0]), gap.argmin(-1)]  # (B, d) (slot 0 if none is active)
+    else:
+        nearest = torch.zeros_like(ee)
     mid = 0.5 * (task.workspace_lo + task.workspace_hi)
     corner = torch.where(ee > mid, task.workspace_hi, task.workspace_lo)
     return torch.stack([nearest, corner, ee + 10 * (ee - nearest)], 1)
@@ -90,14 +129,30 @@ def mixed(num_envs: int, seed: int = 0):
     return policy
 
 
+SEGMENT_SAMPLES = 33  # points on the segment at which blocking measures kinds without a closed form
+
+
 def blocking(task: FabricTask, state: State, block: float) -> Tensor:
-    """(B, K) bool: the active obstacles within ``block`` (m) of the segment from the end effector to the goal."""
+    """(B, K) bool over the slots of the scene's physical sets in turn: the active obstacles within ``block`` (m) of
+    the segment from the end effector to the goal (spheres and points exactly, other kinds at ``SEGMENT_SAMPLES``
+    points along it)."""
     scene, ee = state.scene, task.end_effector(state.q)
     seg = scene.goal - ee  # (B, d)
     length2 = (seg * seg).sum(-1, keepdim=True).clamp_min(1e-12)
-    t = (((scene.centers - ee[:, None]) * seg[:, None]).sum(-1) / length2).clamp(0, 1)  # (B, K)
-    closest = ee[:, None] + t[..., None] * seg[:, None]  # (B, K, d): the segment's points nearest the centers
-    return sphere_gap(closest, scene.centers, scene.radii, scene.mask) < block
+    parts = []
+    for s in task.sets(scene, "measured"):
+        if isinstance(s, Spheres | Points):
+            c = s.centers if isinstance(s, Spheres) else s.points
+            t = (((c - ee[:, None]) * seg[:, None]).sum(-1) / length2).clamp(0, 1)  # (B, K)
+            closest = ee[:, None] + t[..., None] * seg[:, None]  # (B, K, d): the segment's points nearest the centers
+            parts.append(sphere_gap(closest, c, s.sizes, s.active) < block)
+        else:
+            t = torch.linspace(0, 1, SEGMENT_SAMPLES, dtype=ee.dtype, device=ee.device)
+            along = ee[:, None] + t[:, None] * seg[:, None]  # (B, T, d)
+            parts.append(s.signed_distance(along).amin(1) < block)
+    if not parts:
+        return torch.zeros(ee.shape[0], 0, dtype=torch.bool, device=ee.device)
+    return torch.cat(parts, -1)
 
 
 def waypoint(
@@ -111,27 +166,37 @@ def waypoint(
     """A scripted detour: while the segment from the end effector to the goal passes within ``block`` of an
     obstacle, target the point beside the blocking obstacles (their centroid + (extent + margin) along the
     left normal of centroid -> goal, or the normal on the side of ``prefer`` (d,)); else target the goal.
-    Planar tasks only."""
-    scene = state.scene
-    weight = blocking(task, state, block).to(scene.centers.dtype)  # (B, K)
+    Planar tasks with scenes of spheres only (ValueError otherwise)."""
+    groups = [g for g in task.layout if g.measured]
+    if len(groups) != 1 or groups[0].kind is not Spheres:
+        kinds = [(g.name, g.kind.__name__) for g in groups]
+        raise ValueError(f"waypoint detours around circles: it needs one sphere slot group; got {kinds}")
+    circles, goal = state.scene.spheres, state.scene.goal
+    centers, radii = circles.centers, circles.radii
+    weight = blocking(task, state, block).to(centers.dtype)  # (B, K)
     count = weight.sum(-1, keepdim=True)
-    centroid = (weight[..., None] * scene.centers).sum(1) / count.clamp_min(1)  # (B, 2)
-    extent = ((torch.linalg.vector_norm(scene.centers - centroid[:, None], dim=-1) + scene.radii) * weight).amax(-1)
-    away = scene.goal - centroid
+    centroid = (weight[..., None] * centers).sum(1) / count.clamp_min(1)  # (B, 2)
+    extent = ((torch.linalg.vector_norm(centers - centroid[:, None], dim=-1) + radii) * weight).amax(-1)
+    away = goal - centroid
     normal = torch.stack([-away[:, 1], away[:, 0]], -1) / torch.linalg.vector_norm(away, dim=-1, keepdim=True)
     if prefer is not None:
         normal = torch.where((normal * torch.as_tensor(prefer).to(normal)).sum(-1, keepdim=True) < 0, -normal, normal)
     aside = centroid + (extent[:, None] + margin) * normal
-    return target_action(task, state, torch.where(count > 0, aside, scene.goal))
+    return target_action(task, state, torch.where(count > 0, aside, goal))
 
 
 def lift_detour(
     task: FabricTask, state: State, gen: torch.Generator | None = None, block: float = 0.1, lift: float = 0.15
 ) -> Tensor:
     """A scripted detour over the obstacles (3-D tasks): while the segment from the end effector to the goal passes
-    within ``block`` (m) of an active sphere, target the point ``lift`` (m) above the highest blocking sphere's top,
-    horizontally at the goal; else the goal."""
+    within ``block`` (m) of an active physical obstacle, target the point ``lift`` (m) above the highest blocking
+    obstacle's top (``tops``), horizontally at the goal; else the goal."""
     scene, blocked = state.scene, blocking(task, state, block)  # (B, K)
-    top = torch.where(blocked, scene.centers[..., 2] + scene.radii, torch.full_like(scene.radii, -math.inf)).amax(-1)
-    over = torch.cat([scene.goal[:, :2], (top + lift)[:, None]], -1)  # (B, 3)
+    sets = task.sets(scene, "measured")
+    heights = torch.cat([tops(s) for s in sets], -1) if sets else torch.zeros_like(blocked, dtype=scene.goal.dtype)
+    top = torch.where(blocked, heights, torch.full_like(heights, -math.inf)).amax(-1) if sets else None
+    if top is None:
+        return target_action(task, state, scene.goal)
+    lifted = torch.where(torch.isfinite(top), top + lift, scene.goal[:, 2])  # blocked by planes only: the goal
+    over = torch.cat([scene.goal[:, :2], lifted[:, None]], -1)  # (B, 3)
     return target_action(task, state, torch.where(blocked.any(-1, keepdim=True), over, scene.goal))

@@ -1,4 +1,5 @@
-"""torchfabrics/Reach-v0: any robot from its URDF reaching among sphere obstacles (incl. a sphere-wall trap)."""
+"""torchfabrics/Reach-v0: any robot from its URDF reaching among sphere obstacles (incl. a sphere-wall trap), and
+optionally a table, a shelf, moving spheres and a depth camera's point cloud."""
 
 from __future__ import annotations
 
@@ -8,19 +9,21 @@ from types import SimpleNamespace
 import torch
 from torch import Tensor
 
-from torchfabrics import checks
+from torchfabrics import checks, tree
+from torchfabrics.components import Boxes, Spheres
 from torchfabrics.robots import Robot, load_robot
 
 from .base import FabricEnv, FabricVectorEnv
 from .rng import Draws
 from .robot_reach import RobotBody, RobotReachConfig, RobotReachTask
-from .scene import centered, fit_circles, span
+from .scene import centered, fit_circles, gaps, smallest, span
 from .state import Scene
 
 ROWS, COLUMNS = 3, 2  # the trap wall's spheres in the vertical plane across the segment from the start's TCP
 WALL = ROWS * COLUMNS  # obstacle slots 0..5
 EXTRA = 2  # random spheres (slots 6..7)
 CANDIDATES = 4  # configurations drawn per start and per goal (the first that fits is taken)
+SHELF_CANDIDATES = 64  # goal configurations drawn per shelf scene (the first whose TCP fits a compartment is taken)
 
 
 @dataclass(frozen=True)
@@ -43,6 +46,7 @@ class ReachConfig(RobotReachConfig):
     extra_radius: tuple[float, float] = (0.06, 0.15)  # R
     clearance: float = 0.02  # R: the start's clearance from the obstacles and from itself
     gap: float = 0.2  # R: random spheres keep this from each other and from the wall
+    shelf_size: tuple[float, float, float] = (1.0, 0.5, 1.2)  # R: width, depth, height (room for any arm's wrist)
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -96,11 +100,68 @@ class ReachTask(RobotReachTask):
         lo = torch.full((3,), -extent, dtype=torch.float64)
         return lo, -lo, robot.reach * max(c.wall_radius, c.extra_radius[1])
 
+    @property
+    def unit(self) -> float:
+        """Scene lengths are in reaches (R): the robot's reach (m)."""
+        return self.reach
+
     def setup(self) -> RobotBody:
         body = super().setup()
         n = body.robot.n
-        self.draws = Draws(trap=(), start=(CANDIDATES, n), goal=(CANDIDATES, n), wall=(), extra=(EXTRA, 5))
+        extra = self.scene_draws()
+        if self.config.shelf:
+            extra = {"shelf": (SHELF_CANDIDATES, n + 2), **extra}
+        self.draws = Draws(trap=(), start=(CANDIDATES, n), goal=(CANDIDATES, n), wall=(), extra=(EXTRA, 5), **extra)
         return body
+
+    def table_clear(self, q: Tensor) -> Tensor:
+        """(...) bool: configurations q (..., n) whose moving link spheres keep ``clearance`` R from the table (all
+        True without one)."""
+        if not self.config.table:
+            return torch.ones(q.shape[:-1], dtype=torch.bool, device=q.device)
+        flat = q.reshape(-1, self.n)
+        table = self.table_set(flat.shape[0])
+        return self.clear_of(flat, (table,), self.config.clearance * self.reach).view(q.shape[:-1])
+
+    def shelf_around(self, u: Tensor, q: Tensor) -> tuple[Tensor, Boxes, Tensor]:
+        """A goal in a shelf's compartment: per scene SHELF_CANDIDATES goal configurations (``goal_noise`` about
+        ready, from u (B, C, n + 2)) and, around each TCP, a shelf that faces the hand (its center line along the
+        horizontal direction from the third-last joint origin to the TCP), the TCP ``shelf_depth`` (u[..., n + 1])
+        behind its front face and across it by u[..., n]. A candidate fits when its TCP's height lies in a compartment
+        (``shelf_margin`` from the boards) and its configuration and the start ``q`` (B, n) keep ``clearance`` R from
+        its shelf (the start's base spheres too) and the table and from themselves: a collision-free configuration
+        reaches the goal. Returns the goal (B, 3), the shelf (its slots empty where no candidate fits: then the goal
+        is the first candidate's TCP) and whether one fits (B,)."""
+        c, R, n = self.config, self.reach, self.n
+        B, C = u.shape[:2]
+        W, H = c.shelf_size[0] * R, c.shelf_size[2] * R
+        b, L, m = c.shelf_board * R, c.shelf_levels, c.shelf_margin * R
+        room = (H - (L + 1) * b) / L
+        configurations = self.candidates(u[..., :n], c.goal_noise)  # (B, C, n)
+        flat = configurations.flatten(0, 1)
+        tcp = self.end_effector(flat)  # (B C, 3)
+        hand = tcp - self.robot.chain.frames(flat)[:, -3, :3, 3]  # (B C, 3): the hand's direction
+        yaw = torch.atan2(hand[:, 1], hand[:, 0])
+        height = tcp[:, 2] - self.shelf_floor() - b
+        level = torch.floor(height / (room + b))
+        within = height - level * (room + b)
+        fits = (level >= 0) & (level < L) & (within >= m) & (within <= room - m)
+        offset = (2 * u[..., n].flatten() - 1) * (0.5 * W - b - m)  # the TCP across the shelf's center line
+        depth = span(u[..., n + 1].flatten(), c.shelf_depth[0] * R, c.shelf_depth[1] * R)
+        cos, sin = yaw.cos(), yaw.sin()
+        front = tcp[:, 0] * cos + tcp[:, 1] * sin - depth  # the front face's distance along the center line
+        across = -tcp[:, 0] * sin + tcp[:, 1] * cos - offset  # the center line beside the base axis
+        shelf = self.shelf_boxes(yaw, front, across)  # (B C, N)
+        margin = c.clearance * R
+        fits &= self.clear_of(flat, (shelf,), margin)
+        start = self.body_points(q).repeat_interleave(C, 0)
+        fits &= smallest(gaps((shelf,), start, self.sphere_radii)) >= margin
+        fits = fits.view(B, C) & self.self_clear(configurations) & self.table_clear(configurations)
+        pick = fits.to(torch.int8).argmax(-1)  # (B,): the first that fits (0 if none)
+        rows, found = torch.arange(B, device=u.device), fits.any(-1)
+        chosen = tree.take(shelf, rows * C + pick)
+        chosen = tree.rebuild(chosen, mask=chosen.active & found[:, None])
+        return tcp.view(B, C, 3)[rows, pick], chosen, found
 
     def candidates(self, u: Tensor, noise: float) -> Tensor:
         """Configurations (B, C, n): ready + noise (2 u - 1) for u (B, C, n), kept 1 % of the range inside finite
@@ -138,10 +199,10 @@ class ReachTask(RobotReachTask):
     def sample(self, u) -> tuple[Tensor, Scene]:
         c, R, B = self.config, self.reach, u.trap.shape[0]
         dtype, device, rows = u.trap.dtype, u.trap.device, torch.arange(u.trap.shape[0], device=u.trap.device)
-        trap = u.trap < c.trap_fraction  # (B,)
-        # the start: the first candidate clear of itself, else ready
+        trap = (u.trap < c.trap_fraction) & (not c.shelf)  # (B,): shelf scenes have no trap wall
+        # the start: the first candidate clear of itself (and of the table), else ready
         starts = self.candidates(u.start, c.start_noise)  # (B, C, n)
-        ok = self.self_clear(starts)
+        ok = self.self_clear(starts) & self.table_clear(starts)
         q = torch.where(ok.any(-1, keepdim=True), starts[rows, ok.to(torch.int8).argmax(-1)], self.ready)
         points, ee = self.kinematics(q)  # (B, S, 3), (B, 3)
         margin, smallest = float(self.sphere_radii.max()) + c.clearance * R, R * c.extra_radius[0]
@@ -152,8 +213,13 @@ class ReachTask(RobotReachTask):
         far = torch.linalg.vector_norm(tcp - ee[:, None], dim=-1) >= c.trap_distance * R  # (B, C)
         middle = ee[:, None] + span(u.wall[:, None, None], *c.wall_position) * (tcp - ee[:, None])  # (B, C, 3)
         roomy = torch.cdist(middle, points).amin(-1) - margin >= c.wall_radius * R  # (B, C)
-        score = 2 * self.self_clear(configurations).long() + (far & roomy & trap[:, None]).long()
+        clear = self.self_clear(configurations) & self.table_clear(configurations)
+        score = 2 * clear.long() + (far & roomy & trap[:, None]).long()
         goal = tcp[rows, score.argmax(-1)]  # (B, 3)
+        shelf = None
+        if c.shelf:
+            shelf_goal, shelf, found = self.shelf_around(u.shelf, q)
+            goal = torch.where(found[:, None], shelf_goal, goal)
         # the wall (trap scenes) and random spheres near the segment, shrunk to keep clear of the start and goal
         e = u.extra  # (B, EXTRA, 5)
         along = ee[:, None] + span(e[..., 0:1], 0.3, 0.7) * (goal - ee)[:, None]  # (B, EXTRA, 3)
@@ -168,7 +234,7 @@ class ReachTask(RobotReachTask):
         room = torch.full_like(radii, float("inf"))
         fits = SimpleNamespace(free_margin=margin, gap=c.gap * R, extra_radius=(smallest,))
         radii, mask = fit_circles(centers, radii, mask, WALL, free, room, fits)
-        return q, Scene(goal, centers, radii, mask)
+        return q, self.compose(u, q, goal, Spheres(centers, radii, mask), shelf)
 
 
 class ReachEnv(FabricEnv):
@@ -195,7 +261,9 @@ class ReachEnv(FabricEnv):
     ``Box(-1, 1, (2 n + 9 + 8 * 5,), float32)`` (the UR5-like: 61): joint angles 2 (q - lower) / (upper - lower) - 1
     (continuous joints: the angle wrapped to [-pi, pi) / pi), joint velocities tanh(qd / 1.5 rad/s), TCP, goal
     and goal - TCP in the workspace cube (the base +- ``chain_extent``, which holds every TCP), then 8 sphere
-    slots (center, radius / the largest, active; 0 if empty).
+    slots (center, radius / the largest, active; 0 if empty). Scene options append the groups of
+    ``PandaReachEnv``'s table (lengths / the cube's half side), shelf (lengths / half its largest size), moving and
+    cloud, in that order, with the same features (``task.observation_names()``).
 
     ## Rewards
 
@@ -210,12 +278,20 @@ class ReachEnv(FabricEnv):
     spheres (0.06-0.15 reaches) near the segment; every sphere keeps clear of the start's link spheres (2 % of the
     reach) and of the goal, else shrinks or goes.
 
+    Scene options as ``PandaReachEnv``'s, lengths in reaches (R) and speeds in R/s, with these differences:
+    ``table_height`` defaults to 0 or 3 % R below the lowest sphere joint 1 moves, whichever is lower (the UR5-like's
+    shoulder spheres reach 2 cm below its base's origin: its table lies at -0.042 m); the shelf (1.0 x 0.5 x 1.2 R,
+    2 compartments) is built around the goal: of 64 goal configurations the first whose TCP's height lies in a
+    compartment (0.1 R from its boards), with the shelf facing its hand (the TCP 6-14 % R behind the front face) and
+    the configuration and the start 2 % R clear of the shelf, the table and themselves (a collision-free
+    configuration reaches every shelf goal; the UR5-like: 98 % of the scenes, the rest have no shelf).
+
     ## Episode End
 
-    Termination: success (TCP within 0.05 m of the goal for 5 consecutive steps) or a violation (a link sphere
-    inside an obstacle, a self-collision pair touching, a joint limit crossed; only in acceleration mode).
-    Truncation: 100 steps (5 s). One step: 1 safe semi-implicit Euler step of dt = 0.05 s; ``info`` as
-    ``PandaReachEnv``'s.
+    Termination: success (TCP within 0.05 m of the goal for 5 consecutive steps), a violation (a link sphere
+    inside an obstacle, a self-collision pair touching, a joint limit crossed; only in acceleration mode) or
+    ``struck`` (see ``PandaReachEnv``). Truncation: 100 steps (5 s). One step: 1 safe semi-implicit Euler step of
+    dt = 0.05 s; ``info`` as ``PandaReachEnv``'s.
 
     ## Arguments
 
@@ -223,7 +299,7 @@ class ReachEnv(FabricEnv):
     render_mode=None, dtype=torch.float32, device="cpu", **config)``: ``urdf`` a URDF file or a shipped robot's
     name, ``end_link`` its TCP link; ``config`` overrides ``ReachConfig`` fields (``spheres``: a YAML of
     ``python -m torchfabrics.robots.urdf_spheres``, so that no process fits them). ``reset(options=...)`` fixes
-    ``goal`` (3,), ``q`` (n,), ``centers`` (K', 3) with ``radii`` (K',).
+    ``goal`` (3,), ``q`` (n,), ``centers`` (K', 3) with ``radii`` (K',) or ``obstacles`` (obstacle sets).
 
     ## Version History
 

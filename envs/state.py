@@ -1,23 +1,49 @@
 """What changes in a fabric task: the ``State`` of B environments (robot state, ``Scene``, hold counter), and
-row-wise selection and replacement on such trees of tensors."""
+row-wise selection and replacement on such trees of tensors (``torchfabrics.tree``)."""
 
 from __future__ import annotations
 
-import dataclasses
 from dataclasses import dataclass
 
-import torch
 from torch import Tensor
+
+from torchfabrics import tree
+from torchfabrics.components import Obstacles, Spheres
 
 
 @dataclass(frozen=True)
 class Scene:
-    """One episode's goal and obstacles (fixed K slots, padded and masked)."""
+    """One episode's goal and obstacles: a tuple of obstacle sets (``torchfabrics.components``: ``Spheres``,
+    ``Capsules``, ``Boxes``, ``Planes``, ``Points``), one per slot group of the task's ``layout``
+    (``envs.scene.Slots``), in its order, each padded to the group's fixed slot count and masked. Moving sets
+    (velocities) are stored at the scene's time: a step returns the scene one step later, so steps stay pure."""
 
     goal: Tensor  # (B, d) end-effector goal
-    centers: Tensor  # (B, K, d) obstacle centers
-    radii: Tensor  # (B, K) obstacle radii (> 0 where active)
-    mask: Tensor  # (B, K) bool: True for an active obstacle
+    obstacles: tuple[Obstacles, ...]  # one set per slot group, (B, K_g, ...) each
+
+    @property
+    def spheres(self) -> Spheres:
+        """The scene's first ``Spheres`` set (today's envs: all their obstacles)."""
+        for s in self.obstacles:
+            if isinstance(s, Spheres):
+                return s
+        raise ValueError("this scene has no Spheres set; use scene.obstacles")
+
+    # the first Spheres set's fields, as the scenes had them when obstacles were spheres only
+    @property
+    def centers(self) -> Tensor:
+        """(B, K, d): ``spheres.centers``."""
+        return self.spheres.centers
+
+    @property
+    def radii(self) -> Tensor:
+        """(B, K): ``spheres.radii``."""
+        return self.spheres.radii
+
+    @property
+    def mask(self) -> Tensor:
+        """(B, K) bool: ``spheres.active``."""
+        return self.spheres.active
 
 
 @dataclass(frozen=True)
@@ -31,30 +57,16 @@ class State:
 
 
 def tree_put(state, index: Tensor, new):
-    """A copy of ``state`` (a dataclass of tensors and such dataclasses) with rows ``index`` replaced by ``new``'s."""
-    values = {}
-    for field in dataclasses.fields(state):
-        old, fresh = getattr(state, field.name), getattr(new, field.name)
-        if dataclasses.is_dataclass(old):
-            values[field.name] = tree_put(old, index, fresh)
-        else:
-            values[field.name] = old.index_put((index,), fresh)
-    return type(state)(**values)
+    """A copy of ``state`` (a tree of tensors: ``State``, ``Scene``, obstacle sets) with rows ``index`` replaced by
+    ``new``'s (``torchfabrics.tree.put``)."""
+    return tree.put(state, index, new)
 
 
 def tree_take(state, index: Tensor):
-    """Rows ``index`` of a dataclass of tensors (and such dataclasses), e.g. a State or Scene."""
-    values = {}
-    for field in dataclasses.fields(state):
-        v = getattr(state, field.name)
-        values[field.name] = tree_take(v, index) if dataclasses.is_dataclass(v) else v[index]
-    return type(state)(**values)
+    """Rows ``index`` of a tree of tensors, e.g. a State or Scene (``torchfabrics.tree.take``)."""
+    return tree.take(state, index)
 
 
 def tree_cat(trees: list):
-    """Row-wise concatenation of dataclasses of tensors (and such dataclasses) of one type."""
-    values = {}
-    for field in dataclasses.fields(trees[0]):
-        parts = [getattr(tree, field.name) for tree in trees]
-        values[field.name] = tree_cat(parts) if dataclasses.is_dataclass(parts[0]) else torch.cat(parts)
-    return type(trees[0])(**values)
+    """Row-wise concatenation of trees of tensors of one structure (``torchfabrics.tree.cat``)."""
+    return tree.cat(trees)

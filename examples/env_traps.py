@@ -3,7 +3,9 @@
 
     python examples/env_traps.py --out docs/img/
 
-writes ``envs_traps.png`` (PointMass-v0 and PlanarArm-v0) and ``panda_trap.png`` (PandaReach-v0).
+writes ``envs_traps.png`` (PointMass-v0 and PlanarArm-v0), ``panda_trap.png`` (PandaReach-v0) and
+``panda_scenes.png`` (PandaReach-v0's scene options: a shelf on a box table with the greedy path into it, spheres
+moving over a plane table, the same seen as a depth camera's points).
 """
 
 from __future__ import annotations
@@ -73,16 +75,39 @@ def panda_figure(path: Path, seed: int) -> None:
     fig.savefig(path)
 
 
+def scenes_figure(path: Path, seed: int) -> None:
+    cases = [
+        ("table + shelf (greedy path)", {"table": "box", "shelf": True}),
+        ("table + 3 moving spheres", {"table": "plane", "moving": 3}),
+        ("seen as 256 camera points", {"table": "plane", "moving": 3, "point_cloud": 256}),
+    ]
+    fig = Figure(figsize=(12, 4.2), dpi=DPI)
+    canvas = FigureCanvasAgg(fig)
+    for i, (title, config) in enumerate(cases):
+        task = PandaReachTask(**config)
+        path_, start = end_effector_path(task, greedy, seed) if i == 0 else (None, None)
+        if start is None:
+            start, _ = task.reset(episode_key(torch.tensor([seed]), torch.zeros(1, dtype=torch.int64)))
+        paths = [] if path_ is None else [(path_, "tab:red", "target = goal")]
+        draw_scene_3d(fig.add_axes((i / 3, 0, 1 / 3, 0.9), projection="3d"), task, start, 0, paths)
+        fig.text((i + 0.5) / 3, 0.93, title, ha="center", fontsize=10)
+    canvas.draw()
+    fig.savefig(path)
+
+
 def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--out", type=Path, default=Path("outputs"), help="folder for the PNGs")
     parser.add_argument("--seed", type=int, default=2, help="the planar envs' trap episode")
     parser.add_argument("--panda-seed", type=int, default=1, help="the Panda's trap episode")
     args = parser.parse_args(argv)
+    torch.set_num_threads(1)  # small batched linear algebra stalls with 2 threads on a loaded 2-core box
     args.out.mkdir(parents=True, exist_ok=True)
     planar_figure(args.out / "envs_traps.png", args.seed)
     panda_figure(args.out / "panda_trap.png", args.panda_seed)
-    print(f"wrote {args.out / 'envs_traps.png'} and {args.out / 'panda_trap.png'}")
+    scenes_figure(args.out / "panda_scenes.png", args.panda_seed)
+    names = ", ".join(str(args.out / name) for name in ("envs_traps.png", "panda_trap.png", "panda_scenes.png"))
+    print(f"wrote {names}")
 
 
 if __name__ == "__main__":

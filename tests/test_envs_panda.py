@@ -149,7 +149,7 @@ def test_self_collisions_are_measured_and_prevented():
     task = PandaReachTask(dtype=torch.float64)
     q = task.lower + (task.upper - task.lower) * torch.rand(4096, 7, generator=torch.Generator().manual_seed(1))
     _, scene = scenes(task, 4096)
-    empty = Scene(scene.goal, scene.centers, scene.radii, torch.zeros_like(scene.mask))  # no obstacles
+    empty = Scene(scene.goal, (Spheres(scene.centers, scene.radii, torch.zeros_like(scene.mask)),))  # no obstacles
     clearance = task.clearance(q, empty)  # the self-collision pairs only
     folded, clear = q[clearance < 0][:8], q[clearance > 0.05][:8]
     with pytest.raises(ValueError, match="inside an obstacle"):

@@ -12,9 +12,9 @@ import torch
 import yaml
 
 from torchfabrics.envs import PandaReachTask
-from torchfabrics.envs.core import sphere_gaps
 from torchfabrics.envs.policies import greedy
 from torchfabrics.envs.rng import episode_key
+from torchfabrics.envs.scene import sphere_gaps
 from torchfabrics.robots import load_panda, load_spheres, panda_assets, spheres
 
 ASSETS = files("torchfabrics.robots") / "assets"

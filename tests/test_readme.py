@@ -37,6 +37,16 @@ def test_every_readme_python_block_runs_and_does_what_it_says(tmp_path, monkeypa
     assert float(gaps.min()) > 0  # measured 0.017 m
     metrics = scope["summary"]["metrics"]
     assert metrics["collision"] == metrics["violation"] == 0 and (tmp_path / "your_robot.png").stat().st_size > 0
+    panda, scene_q = scope["panda"], scope["scene_q"][0]  # the Scenes block: 101 states, every link sphere outside
+    moves = panda.collision_points().frames > 0  # the base spheres stand on the table
+    y = panda.collision_points()(scene_q).view(len(scene_q), -1, 3)[:, moves]  # (T, S', 3)
+    r = panda.sphere_radii[moves]
+    for still in (scope["table"], scope["boards"], scope["wall"]):
+        assert float(still.signed_distance(y, r).min()) > 0  # batch-1 sets against every state
+    t = torch.arange(len(scene_q), dtype=torch.float64) * scope["SAFE_DT"]
+    ball = scope["thrown"]
+    centers = ball.centers[0, 0] + t[:, None] * ball.velocities[0, 0]  # (T, 3)
+    assert float(((y - centers[:, None]).norm(dim=-1) - r - ball.radii[0, 0]).min()) > 0
     net, qs = scope["net"], scope["qs"]
     assert qs.shape == (2, 51, 2) and float((qs.norm(dim=-1) - 1).min()) > 0  # the layer's rollout stays outside
     assert net.weight.grad is not None and bool(torch.isfinite(net.weight.grad).all())

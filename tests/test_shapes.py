@@ -874,13 +874,14 @@ def test_switched_barrier_rows_are_exactly_zero_beyond_the_activation_distance()
 
 
 @pytest.mark.parametrize("screen", [0, 1000])
-def test_the_report_is_per_slot_exact_where_evaluated_and_a_lower_bound_elsewhere(monkeypatch, screen):
+def test_the_report_is_per_slot_exact_within_the_activation_distance_and_capped_beyond(monkeypatch, screen):
     """With an activation distance the barrier report (``FabricInfo.barriers``, what the safe step compares) is per
     slot (B, K of all sets): the smallest surface distance (m) of the points, exact (to 1e-12 against
-    ``signed_distance``) for every slot within the activation distance; a screened-out slot reports a lower bound
-    >= the activation distance (never more than the exact distance) with rate 0; every slot beyond the activation
-    distance has energy 0; empty slots report 1.0; the energies sum to He's barrier share. ``screen``: the sets are
-    screened (``SCREEN`` = 0) or, as small sets are, all their slots evaluated (then every active slot is exact)."""
+    ``signed_distance``) for every slot within the activation distance and the activation distance for every slot
+    beyond it (never more than the true distance), whether it was screened out or evaluated (``screen``: the sets are
+    screened, ``SCREEN`` = 0, or all their slots evaluated, as small sets are); every slot beyond the activation
+    distance has energy 0; empty slots report 1.0; the energies sum to He's barrier
+    share."""
     monkeypatch.setattr(obstacles_module, "SCREEN", screen)
     g = gen(401)
     points, radii, q, qd, sets, gaps = switched_scene(g)
@@ -892,12 +893,8 @@ def test_the_report_is_per_slot_exact_where_evaluated_and_a_lower_bound_elsewher
     assert info.barriers.shape == exact.shape
     assert torch.equal(info.barriers[~active], torch.ones_like(info.barriers[~active]))
     within = active & (exact < ACTIVATION)
-    assert float((info.barriers - exact)[within].abs().max()) <= EXACT  # every slot within a is evaluated
-    assert bool((info.barriers[active] <= exact[active] + EXACT).all())  # never more than the true distance
-    screened = active & ((info.barriers - exact).abs() > EXACT)  # reported by its lower bound: not evaluated
-    assert int(within.sum()) >= 3 and (int(screened.sum()) >= 3 if screen == 0 else not bool(screened.any()))
-    assert bool((info.barriers[screened] >= ACTIVATION).all())
-    assert torch.equal(info.barrier_rates[screened], torch.zeros_like(info.barrier_rates[screened]))
+    assert int(within.sum()) >= 3 and int((active & ~within).sum()) >= 3
+    assert float((info.barriers - exact.clamp_max(ACTIVATION))[active].abs().max()) <= EXACT
     far = active & (exact >= ACTIVATION)  # screened or evaluated: the switch is 0 on every row
     assert torch.equal(info.barrier_energies[far], torch.zeros_like(info.barrier_energies[far]))
     assert bool((info.barrier_energies[within] > 0).any())
@@ -1016,8 +1013,9 @@ def test_culled_equals_dense_and_far_obstacles_change_nothing(panda):
     slots, pairs = slice(14, 57), slice(57, None)
     assert info.barriers.shape == (3, 14 + 43 + 180)
     assert float((info.barriers[:, slots] - exact)[within].abs().max()) <= EXACT
-    assert float((dense.barriers[:, slots] - exact)[torch.isfinite(exact)].abs().max()) <= EXACT
-    assert bool((info.barriers[:, slots][~within & torch.isfinite(exact)] >= PANDA_ACTIVATION).all())
+    capped = exact.clamp_max(PANDA_ACTIVATION)  # every slot beyond the activation distance reports it
+    assert float((dense.barriers[:, slots] - capped)[torch.isfinite(exact)].abs().max()) <= EXACT
+    assert float((info.barriers[:, slots] - capped)[torch.isfinite(exact)].abs().max()) <= EXACT
     for name in ("barriers", "barrier_rates"):
         assert relative(getattr(info, name)[:, pairs], getattr(dense, name)[:, pairs]) <= 1e-12, name
         assert relative(getattr(info, name)[:, :14], getattr(dense, name)[:, :14]) <= 1e-12, name
@@ -1102,4 +1100,4 @@ def test_a_point_cloud_is_screened_in_two_stages_and_still_equals_dense(panda):
     assert int(within.sum()) == 8
     slots = info.barriers[:, 14 : 14 + cloud.count]
     assert float((slots - exact)[within].abs().max()) <= EXACT
-    assert bool((slots[~within & torch.isfinite(exact)] >= PANDA_ACTIVATION).all())
+    assert bool((slots[~within & torch.isfinite(exact)] == PANDA_ACTIVATION).all())  # capped: beyond it

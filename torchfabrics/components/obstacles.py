@@ -42,11 +42,13 @@ class ObstacleDistance(DistanceMap):
     a ball around each group's points, and signed distances are 1-Lipschitz (more than ``ONE_BALL`` slots, e.g. a
     point cloud: one ball around all the points first, then the groups' balls for the candidates it leaves). The
     slots within the activation distance of some group are taken (per state: as many as the most crowded row needs;
-    when compiling, ``capacity`` slots per set, default all, and a row with more reports NaN so the compiled edge
-    check runs it eagerly), and only their rows are evaluated: the rest are exactly zero in the switched barrier
+    when compiling, every slot unless a ``capacity`` per set is given, and a row with more than it reports NaN so the
+    compiled edge check runs it eagerly), and only their rows are evaluated: the rest are exactly zero in the switched
+    barrier
     (``BarrierLeaf``), so the result equals the dense evaluation to rounding. The safe step's report is then per
-    slot (B, K): the smallest surface distance (m) of the points to the obstacle (its lower bound for slots not
-    taken, which is >= the activation distance), the most negative rate and the summed row energies.
+    slot (B, K): the smallest surface distance (m) of the points to the obstacle, capped at the activation distance
+    (what every slot beyond it reports, taken or not: the same layout and values however the slots were selected,
+    and never more than the true distance), the most negative rate and the summed row energies.
 
     Moving obstacles weigh more: a slot moving at |v| (m/s) multiplies its barrier's metric, forces and rest potential
     by 1 + ``moving_weight`` |v| / (|v| + ``moving_speed``) (about 1 + moving_weight beyond a few cm/s): the barrier
@@ -135,7 +137,8 @@ class ObstacleDistance(DistanceMap):
         weights = None
         if any(p[5] is not None for p in parts):  # moving sets weigh more
             weights = flat(torch.cat([torch.ones_like(p[0]) if p[5] is None else p[5].expand_as(p[0]) for p in parts]))
-        report = None if self.activation is None else (lambda energies: _report(parts, energies, B, P))
+        near = self.activation
+        report = None if near is None else (lambda energies: _report(parts, energies, B, P, near))
         return DistanceRows(lin, flat(lengths), report, weights)
 
     def _set(self, s: Obstacles, Y: Tensor, V: Tensor, A: Tensor, r: Tensor, where: str):
@@ -143,12 +146,14 @@ class ObstacleDistance(DistanceMap):
         static = not s.moving
         exclude = self.fixed if static and self.fixed is not None else None  # (P,) bool
         taken, index, near, bound, overflow = s, None, s.active, None, None
-        if self.activation is not None and s.count > SCREEN:  # else every slot: the switch zeroes the far rows
+        compiling = torch.compiler.is_compiling()
+        screen = s.count > (SCREEN if not compiling or self.capacity is not None else s.count)
+        if self.activation is not None and screen:  # else every slot: the switch zeroes the far rows
             bound = self._bound(s, Y, r, exclude)  # (B, K)
             near = bound < self.activation
             K, count = s.count, near.sum(-1)
-            if torch.compiler.is_compiling():
-                C = K if self.capacity is None else min(self.capacity, K)
+            if compiling:  # a fixed capacity (screening only with one)
+                C = min(self.capacity, K)
                 overflow = count > C  # (B,): reported as NaN, so the compiled edge check runs the row eagerly
             else:
                 C = int(count.max()) if near.numel() else 0
@@ -177,7 +182,7 @@ class ObstacleDistance(DistanceMap):
         curv = torch.where(valid, curv, 0.0) * inv
         report = None
         if self.activation is not None:
-            report = (gap, rate, valid, index, bound, s.active, overflow)
+            report = (gap, rate, valid, index, s.active, overflow)
         weight = None
         if taken.velocities is not None and self.moving_weight > 0:  # 1 + moving_weight |v| / (|v| + v0), (K', B, 1)
             speed = torch.sqrt((taken.velocities * taken.velocities).sum(-1))
@@ -224,26 +229,26 @@ class ObstacleDistance(DistanceMap):
         return torch.where(s.active, b, torch.inf)
 
 
-def _report(parts: list, energies: Tensor, B: int, P: int) -> tuple[Tensor, Tensor, Tensor]:
-    """Per slot of every set (B, K): the smallest surface distance (m; the lower bound for slots not evaluated),
-    the most negative rate and the summed row energies (``ObstacleDistance`` with an activation distance)."""
+def _report(parts: list, energies: Tensor, B: int, P: int, activation: float) -> tuple[Tensor, Tensor, Tensor]:
+    """Per slot of every set (B, K): the smallest surface distance (m), at most the ``activation`` distance (what
+    every slot beyond it, evaluated or not, reports), the most negative rate and the summed row energies
+    (``ObstacleDistance`` with an activation distance)."""
     per_row = energies.view(B, P, -1).sum(1)  # (B, K' of all sets): each evaluated slot's energy
     xs, rates, es, start = [], [], [], 0
-    for *_, (gap, rate, valid, index, bound, active, overflow) in parts:  # noqa: B007
+    for *_, (gap, rate, valid, index, active, overflow) in parts:
         k = gap.shape[0]
         e = per_row[:, start : start + k]
         start += k
         nearest = torch.where(valid, gap, torch.inf).amin(-1).T  # (B, K') m; inf where no pair counts
         fastest = torch.where(valid, rate, 0.0).amin(-1).T  # (B, K')
-        if bound is None:  # not screened: every slot evaluated
-            slots, slot_rates, slot_energies = torch.where(torch.isfinite(nearest), nearest, EMPTY), fastest, e
-        elif index is None:
-            slots, slot_rates, slot_energies = torch.where(torch.isfinite(nearest), nearest, bound), fastest, e
+        nearest = nearest.clamp_max(activation)  # beyond the activation distance every slot reports it
+        if index is None:  # every slot evaluated (or taken)
+            slots, slot_rates, slot_energies = torch.where(torch.isfinite(nearest), nearest, activation), fastest, e
         else:
-            lower = bound.gather(1, index)
-            slots = bound.scatter(1, index, torch.where(torch.isfinite(nearest), nearest, lower))
-            slot_rates = torch.zeros_like(bound).scatter(1, index, fastest)
-            slot_energies = torch.zeros_like(bound).scatter_add(1, index, e)
+            full = torch.full_like(active, activation, dtype=e.dtype)  # the slots not taken: beyond it
+            slots = full.scatter(1, index, nearest)
+            slot_rates = torch.zeros_like(full).scatter(1, index, fastest)
+            slot_energies = torch.zeros_like(full).scatter_add(1, index, e)
         slots = torch.where(active, slots, EMPTY)
         if overflow is not None:
             slots = torch.where(overflow[:, None], torch.nan, slots)

@@ -20,7 +20,7 @@ class SelfCollisionDistance(DistanceMap):
 
     ``activation`` (m): only the pairs whose surfaces are within it are evaluated (per state, as many as the most
     crowded row needs; all of them when compiling), the switched barrier being exactly zero beyond it
-    (``BarrierLeaf``); the safe step's report keeps every pair (x, xd of all C pairs: a few operations each).
+    (``BarrierLeaf``); the report keeps every pair (x, xd of all C pairs: a few operations each).
     """
 
     def __init__(self, points: TaskMap, radii, pairs, dim: int = 3, activation: float | None = None):
@@ -52,7 +52,7 @@ class SelfCollisionDistance(DistanceMap):
         return ctx.shared(self, lambda: self._rows(ctx), "rows")
 
     def _rows(self, ctx: Context) -> DistanceRows:
-        if self.activation is None:
+        if self.activation is None or torch.compiler.is_compiling():  # compiled: every pair, the switch zeroes far ones
             lin = self._dense(ctx)
             return DistanceRows(lin, (1 / self.scale.to(lin.x)).expand_as(lin.x))
         return self._near(ctx)
@@ -75,7 +75,7 @@ class SelfCollisionDistance(DistanceMap):
         xd_all = (diff * vel).sum(0) / rho * scale  # (C, B)
         gap = (x_all / scale).T  # (B, C) m
         near = gap < self.activation
-        C = len(i) if torch.compiler.is_compiling() else (int(near.sum(-1).max()) if near.numel() else 0)
+        C = int(near.sum(-1).max()) if near.numel() else 0
         pick = torch.topk(-gap, C, dim=-1).indices  # (B, C'): each row's nearest pairs
         live = near.gather(1, pick)  # (B, C')
         Yp = torch.stack([y, yd, Jydqd]).view(3, B, self.S, d)  # (3, B, S, d)

@@ -1,0 +1,375 @@
+"""Scenes on the obstacle protocol (PandaReach-v0 and Reach-v0): a table under the base, a shelf whose compartments
+hold the goals, spheres that move across the workspace, a depth camera's point cloud. Each scene resets and steps;
+the clearance is the brute-force signed distance of the link spheres to the exact shapes (the base's spheres left
+out against static sets, as in the fabric, so the table under the base is no collision); static scenes see no
+violation under random, bang-bang and adversarial actions; moving spheres advance by v dt and stay in their box;
+the observation's slots hold each kind's features; the compiled step equals the eager one; bad options raise
+naming the field."""
+
+import math
+
+import numpy as np
+import pytest
+import torch
+
+from torchfabrics import tree
+from torchfabrics.components import Boxes, Planes, Points, Spheres
+from torchfabrics.envs import PandaReachTask, PandaReachVectorEnv, ReachTask, ReachVectorEnv
+from torchfabrics.envs.compiled import CompiledStep
+from torchfabrics.envs.harness import stress
+from torchfabrics.envs.policies import bang_bang, mixed, uniform
+from torchfabrics.envs.scene import features
+from torchfabrics.envs.state import Scene, State
+
+SCENES = {  # name -> config
+    "table-plane": {"table": "plane"},
+    "table-box": {"table": "box"},
+    "shelf": {"table": "box", "shelf": True},
+    "moving": {"table": "plane", "moving": 3},
+    "cloud": {"table": "plane", "point_cloud": 96},
+}
+STATIC = ["table-plane", "table-box", "shelf"]
+
+
+def group(task, name: str) -> int:
+    return [g.name for g in task.layout].index(name)
+
+
+@pytest.mark.parametrize("task_class", [PandaReachTask, ReachTask], ids=["Panda", "Reach"])
+@pytest.mark.parametrize("scene", list(SCENES))
+def test_each_scene_resets_and_steps(task_class, scene):
+    task = task_class(**SCENES[scene])
+    state, obs = task.reset(torch.arange(6))
+    assert obs.shape == (6, task.obs_dim) and len(task.observation_names()) == task.obs_dim
+    assert len(state.scene.obstacles) == len(task.layout)
+    for g, s in zip(task.layout, state.scene.obstacles, strict=True):  # fixed slots per kind, padded and masked
+        assert isinstance(s, g.kind) and s.count == g.count and s.active.shape == (6, g.count)
+        assert (s.velocities is not None) == g.moving
+    for _ in range(3):
+        state, obs, reward, terminated, info = task.step(state, uniform(task, state))
+        assert bool(torch.isfinite(obs).all()) and float(obs.abs().max()) <= 1
+        assert info["struck"].dtype == torch.bool and info["struck"].shape == (6,)
+    if scene == "shelf":
+        boxes = state.scene.obstacles[group(task, "shelf")]
+        assert boxes.count == task.config.shelf_levels + 4 and float(boxes.active.double().mean()) > 0.8
+
+
+def brute_force_gap(p: torch.Tensor, r: float, s) -> torch.Tensor:
+    """Signed surface distances (K,) of one sphere (center p (3,), radius r) to every slot of the set ``s`` of batch 1
+    (+inf for empty slots), written out shape by shape."""
+    out = []
+    for k in range(s.count):
+        if not bool(s.active[0, k]):
+            out.append(math.inf)
+        elif isinstance(s, Spheres):
+            out.append(float((p - s.centers[0, k]).norm() - s.radii[0, k] - r))
+        elif isinstance(s, Points):
+            out.append(float((p - s.points[0, k]).norm() - s.sizes[0, k] - r))
+        elif isinstance(s, Planes):
+            out.append(float(s.normals[0, k] @ p - s.offsets[0, k] - r))
+        elif isinstance(s, Boxes):
+            local = s.rotations[0, k].T @ (p - s.centers[0, k])
+            excess = local.abs() - s.half_extents[0, k]
+            out.append(float(excess.clamp_min(0).norm() + excess.max().clamp_max(0) - r))
+    return torch.tensor(out, dtype=torch.float64)
+
+
+@pytest.mark.parametrize("task_class", [PandaReachTask, ReachTask], ids=["Panda", "Reach"])
+def test_clearance_is_the_brute_force_distance_to_the_shapes(task_class):
+    """float64, scenes with a box table, a shelf, spheres and moving spheres, configurations off the starts: the
+    clearance is the smallest of every moving link sphere's signed distance to every shape (the base's spheres
+    against the moving spheres only) and of the self-collision pairs' gaps."""
+    task = task_class(table="box", shelf=True, moving=3, dtype=torch.float64)
+    state, _ = task.reset(torch.arange(12))
+    q = state.q + 0.3 * torch.randn(state.q.shape, generator=torch.Generator().manual_seed(0), dtype=torch.float64)
+    clearance = task.clearance(q, state.scene)
+    radii, fixed = task.sphere_radii, task.body.fixed
+    i, j = task.body.pairs.unbind(-1)
+    for b in range(12):
+        points = task.body_points(q[b : b + 1])[0]  # (S, 3)
+        best = math.inf
+        for g, s in zip(task.layout, state.scene.obstacles, strict=True):
+            row = tree.take(s, torch.tensor([b]))
+            for p in range(points.shape[0]):
+                if bool(fixed[p]) and not g.moving:
+                    continue
+                best = min(best, float(brute_force_gap(points[p], float(radii[p]), row).min()))
+        pairs = ((points[i] - points[j]).norm(dim=-1) - radii[i] - radii[j]).min()
+        assert abs(min(best, float(pairs)) - float(clearance[b])) < 1e-12
+
+
+@pytest.mark.parametrize("table", ["plane", "box"])
+def test_the_table_under_the_base_is_no_collision(table):
+    """The Panda stands on the table (top at z = 0): its base spheres reach 5 cm into it, yet the clearance, the
+    fabric and the episode count nothing; the UR5-like's default table lies below its shoulder spheres."""
+    task = PandaReachTask(table=table)
+    state, _ = task.reset(torch.arange(16))
+    top = state.scene.obstacles[group(task, "table")]
+    base = task.body_points(state.q)[:, task.body.fixed]  # (B, F, 3)
+    assert float(top.signed_distance(base, task.sphere_radii[task.body.fixed]).max()) < -0.04  # inside the table
+    assert bool((task.clearance(state.q, state.scene) > 0).all())
+    for _ in range(20):  # greedy reaching: no collision (the base stays in the table)
+        state, _, _, terminated, info = task.step(state, torch.zeros(16, 3))
+        assert not bool((info["collision"] | info["struck"]).any())
+    reach = ReachTask(table=table)
+    assert reach.table_top < 0  # the UR5-like's shoulder spheres reach below its base's origin
+    state, _ = reach.reset(torch.arange(16))
+    assert bool((reach.clearance(state.q, state.scene) > 0).all())
+
+
+@pytest.mark.parametrize("scene", STATIC)
+def test_static_scenes_never_violate(scene):
+    """16 envs x 200 steps (3,200 env steps) of uniform, bang-bang and adversarial actions (targets inside the
+    nearest obstacle, beyond the limits, far away), autoreset on: no collision, no limit crossed, no raise, and the
+    true-body clearance stays > 0 (longer: 51,200 env steps per scene, 0 violations, in the issue's report)."""
+    env = PandaReachVectorEnv(num_envs=16, **SCENES[scene])
+    result = stress(env, mixed(16, seed=1), 200, seed=3)
+    print(f"PandaReach {scene}: {result}")
+    assert result.steps == 3200 and result.raises == 0 and result.violations == 0 and result.struck == 0
+    assert result.min_clearance > 0 and result.min_limit_margin > 0
+
+
+@pytest.mark.slow
+@pytest.mark.parametrize("scene", STATIC)
+def test_static_scenes_on_reach_never_violate(scene):
+    env = ReachVectorEnv(num_envs=64, **SCENES[scene])
+    result = stress(env, mixed(64, seed=1), 150, seed=3)
+    print(f"Reach {scene}: {result}")
+    assert result.raises == 0 and result.violations == 0 and result.struck == 0 and result.min_clearance > 0
+
+
+def test_moving_spheres_advance_by_v_dt_and_stay_in_their_box():
+    """Each step moves every moving sphere by v T (T = substeps dt, v its velocity at the step's start); a velocity
+    component that would carry it out of the box within the next step turns inward (positions stay continuous);
+    static groups are carried over as they are."""
+    task = PandaReachTask(moving=4, moving_speed=0.5, substeps=2, dt=0.025)
+    state, _ = task.reset(torch.arange(16))
+    k, T = group(task, "moving"), task.config.substeps * task.config.dt
+    g = task.layout[k]
+    lo, hi = torch.tensor(g.lo), torch.tensor(g.hi)
+    # slot 0 of env 0: at the box's +x wall (far from the arm), heading out of it: the next step turns it back
+    s = state.scene.obstacles[k]
+    centers, velocities = s.centers.clone(), s.velocities.clone()
+    centers[0, 0], velocities[0, 0] = torch.tensor([hi[0] - 0.01, 0.9, 1.1]), torch.tensor([0.5, 0.0, 0.0])
+    sets = list(state.scene.obstacles)
+    sets[k] = tree.rebuild(s, centers=centers, velocities=velocities)
+    state = State(state.q, state.qd, task.settle(Scene(state.scene.goal, tuple(sets)), state.q), state.hold)
+    assert state.scene.obstacles[k].velocities[0, 0].tolist() == [-0.5, 0.0, 0.0]
+    for _ in range(12):
+        before, spheres = state.scene.obstacles[k], state.scene.obstacles[0]
+        state = task.step(state, bang_bang(task, state)).state
+        after = state.scene.obstacles[k]
+        torch.testing.assert_close(after.centers, before.centers + T * before.velocities, rtol=0, atol=1e-6)
+        assert bool(((after.centers >= lo - 1e-6) & (after.centers <= hi + 1e-6)).all())
+        assert torch.equal(after.velocities.abs(), before.velocities.abs())  # only directions change
+        assert state.scene.obstacles[0] is spheres
+    assert float(after.velocities.norm(dim=-1)[after.active].max()) <= 0.5 + 1e-6
+
+
+def test_the_observation_slots_hold_each_kinds_features():
+    """Joints, velocities, TCP, goal, goal - TCP, then per group its kind's features (the velocities of static
+    groups left out), each slot in place; the default scene keeps today's 63 values: 8 x (center, radius, active)."""
+    task = PandaReachTask(table="plane", shelf=True, moving=2)
+    state, obs = task.reset(torch.arange(8))
+    mid = 0.5 * (task.workspace_hi + task.workspace_lo)
+    half = 0.5 * (task.workspace_hi - task.workspace_lo)
+    start = 2 * task.n + 9
+    for g, s in zip(task.layout, state.scene.obstacles, strict=True):
+        width = g.count * g.width(3)
+        torch.testing.assert_close(obs[:, start : start + width], features(s, g, mid, half).clamp(-1, 1))
+        names = task.observation_names()[start : start + width]
+        assert names[0] == f"{g.name}[0].{g.feature_names(3)[0]}" and names[-1] == f"{g.name}[{g.count - 1}].active"
+        start += width
+    assert start == task.obs_dim
+    assert task.observation_names()[-4:] == [
+        "moving[1].velocity_x",
+        "moving[1].velocity_y",
+        "moving[1].velocity_z",
+        "moving[1].active",
+    ]
+    assert "table[0].velocity_x" not in task.observation_names()  # static groups: no velocity columns
+    default = PandaReachTask()
+    state, obs = default.reset(torch.arange(8))
+    s = state.scene.spheres
+    radius = (s.radii / default.body.max_radius)[..., None]
+    today = torch.cat([(s.centers - mid) / half, radius, torch.ones_like(radius)], -1) * s.active[..., None]
+    assert obs.shape == (8, 63)
+    torch.testing.assert_close(obs[:, 23:], today.flatten(1).clamp(-1, 1), rtol=0, atol=0)
+
+
+def test_the_cloud_lies_on_the_surfaces_and_replaces_them_for_the_fabric():
+    """A depth camera's points: each active point on the surface of a true shape (|signed distance| < 1 mm), none
+    in the base's spheres; the fabric and the observation get the cloud only, the clearance the true shapes."""
+    task = PandaReachTask(table="plane", point_cloud=128)
+    state, obs = task.reset(torch.arange(4))
+    cloud = state.scene.obstacles[group(task, "cloud")]
+    assert cloud.count == 128 and float(cloud.active.double().mean()) > 0.3  # the rest miss or leave the box
+    true = task.sets(state.scene, "measured")
+    assert not any(isinstance(s, Points) for s in true)
+    d = torch.cat([s.signed_distance(cloud.points) for s in true], -1).amin(-1)  # (B, N)
+    assert float(d[cloud.active].abs().max()) < 1e-3
+    inputs = task.command(state.scene, torch.zeros(4, 3)).inputs["obstacles"]
+    assert len(inputs) == 1 and isinstance(inputs[0], Points)
+    assert task.obs_dim == 2 * 7 + 9 + 128 * 5
+
+
+def test_moving_scenes_report_the_collision_struck_split():
+    """A sphere sent at the arm faster than it can retreat: struck (never a collision); the same sphere at rest
+    beside a held arm: nothing. struck rows end the episode and are held, never raised on."""
+    task = PandaReachTask(moving=1, moving_speed=3.0, trap_fraction=0.0)
+    state, _ = task.reset(torch.arange(4))
+    k = group(task, "moving")
+    points = task.body_points(state.q)
+    target = points[:, 6]  # a sphere of link 2, near the shoulder (slow: 1.5 rad/s x 0.3 m)
+    start = target + torch.tensor([0.0, 0.0, 0.35])
+    velocity = (target - start) / (target - start).norm(dim=-1, keepdim=True) * 3.0
+    sphere = Spheres(start[:, None], torch.full((4, 1), 0.06), torch.ones(4, 1, dtype=torch.bool), velocity[:, None])
+    sets = list(state.scene.obstacles)
+    sets[k] = sphere
+    scene = type(state.scene)(state.scene.goal, tuple(sets))
+    state = type(state)(state.q, state.qd, scene, state.hold)
+    struck = torch.zeros(4, dtype=torch.bool)
+    for _ in range(6):
+        state, _, _, terminated, info = task.step(state, torch.zeros(4, 3))
+        assert not bool(info["collision"].any())
+        struck |= info["struck"]
+        assert bool((terminated | ~info["struck"]).all())
+    assert bool(struck.all())
+
+
+@pytest.mark.slow
+def test_compiled_step_equals_eager_on_a_scene_with_boxes_planes_and_moving_spheres():
+    """float32, a plane table, a shelf of boxes, 2 moving spheres: the compiled step (one full graph of the flattened
+    state; traced by dynamo, ``backend="eager"``: inductor's code generation of this graph takes minutes here, the
+    results are the same) equals the eager step to rounding over 6 steps, and a scene with other obstacles active
+    (the shelf gone, one moving sphere) steps in the same graph: no recompilation."""
+    task = PandaReachTask(table="plane", shelf=True, moving=2)
+    step = CompiledStep(task, backend="eager")
+    actions = 2 * torch.rand(8, 8, 3, generator=torch.Generator().manual_seed(0)) - 1
+    eager, compiled = (task.reset(torch.arange(8))[0],) * 2
+    for t, a in enumerate(actions):
+        if t == 5:  # fewer obstacles active: same slots, same shapes
+            k = group(task, "shelf")
+            sets = list(eager.scene.obstacles)
+            sets[k] = tree.rebuild(sets[k], mask=torch.zeros_like(sets[k].active))
+            m = group(task, "moving")
+            sets[m] = tree.rebuild(sets[m], mask=sets[m].active & (torch.arange(2) == 0))
+            eager = compiled = State(eager.q, eager.qd, Scene(eager.scene.goal, tuple(sets)), eager.hold)
+            torch._dynamo.config.error_on_recompile = True
+        try:
+            e, c = task.step(eager, a), step(compiled, a)
+        finally:
+            torch._dynamo.config.error_on_recompile = False
+        torch.testing.assert_close(c.observation, e.observation, rtol=0, atol=1e-5)
+        torch.testing.assert_close(c.reward, e.reward, rtol=0, atol=1e-5)
+        assert torch.equal(c.info["struck"], e.info["struck"])
+        eager, compiled = e.state, c.state
+    assert step.fallbacks == 0 and not step.gave_up  # every compiled step was taken whole
+
+
+@pytest.mark.parametrize(
+    ("bad", "error", "message"),
+    [
+        ({"table": "floor"}, ValueError, "table must be one of"),
+        ({"table_height": float("nan")}, ValueError, "table_height"),
+        ({"table_thickness": 0.0}, ValueError, "table_thickness"),
+        ({"shelf": 1}, TypeError, "shelf must be a bool"),
+        ({"shelf_levels": 0}, ValueError, "shelf_levels"),
+        ({"shelf_size": (0.7, 0.35)}, ValueError, "shelf_size"),
+        ({"shelf_board": 0.5}, ValueError, "shelf_board"),
+        ({"shelf_margin": 0.3}, ValueError, "shelf_margin"),
+        ({"shelf_depth": (0.1, 0.4)}, ValueError, "shelf_depth"),
+        ({"moving": -1}, ValueError, "moving must be an integer >= 0"),
+        ({"moving": 1.5}, TypeError, "moving must be an integer"),
+        ({"moving_speed": -0.1}, ValueError, "moving_speed"),
+        ({"moving_radius": (0.1, 0.05)}, ValueError, "moving_radius"),
+        ({"point_cloud": -3}, ValueError, "point_cloud"),
+        ({"camera": (0.0, 1.0)}, ValueError, "camera must hold 3"),
+        ({"camera_fov": 2.0}, ValueError, "camera_fov"),
+    ],
+)
+def test_bad_scene_options_raise_naming_the_field(bad, error, message):
+    with pytest.raises(error, match=message):
+        PandaReachTask(**bad)
+
+
+def test_reset_options_take_obstacle_sets():
+    """``options['obstacles']``: sets fill the slot groups of their kind (padded, batch 1 broadcast); a kind without a
+    free group, too many obstacles or velocities for a static group raise naming the option; ``centers``/``radii``
+    still fill the sphere group."""
+    task = PandaReachTask(table="plane", moving=2)
+    box_free = Spheres(torch.tensor([[[0.6, 0.4, 0.8]]]), torch.tensor([[0.05]]))
+    plane = Planes(torch.tensor([[[0.0, 0.0, 2.0]]]), torch.tensor([[-0.2]]))  # normalized: z >= -0.1
+    v = torch.tensor([[[0.0, 0.1, 0.0]]])
+    mover = Spheres(torch.tensor([[[0.6, -0.5, 0.9]]]), torch.tensor([[0.05]]), velocities=v)
+    state, _ = task.reset(torch.arange(3), {"obstacles": (box_free, plane, mover)})
+    spheres, table, moving = state.scene.obstacles
+    assert spheres.active.tolist() == [[True] + [False] * 7] * 3
+    torch.testing.assert_close(table.offsets[:, 0], torch.full((3,), -0.1))
+    assert moving.active[:, 0].all() and not moving.active[:, 1].any()
+    torch.testing.assert_close(moving.velocities[:, 0], torch.tensor([[0.0, 0.1, 0.0]] * 3))
+    with pytest.raises(ValueError, match=r"options\['obstacles'\]\[1\] \(Boxes\) has no free slot group"):
+        task.reset(torch.arange(3), {"obstacles": (box_free, Boxes(torch.zeros(1, 1, 3), torch.ones(1, 1, 3)))})
+    with pytest.raises(ValueError, match="holds 2 obstacles; the slot group 'table' has 1"):
+        task.reset(torch.arange(3), {"obstacles": Planes(torch.ones(1, 2, 3), torch.zeros(1, 2))})
+    static = PandaReachTask()
+    with pytest.raises(ValueError, match="has velocities; the slot group 'spheres' is static"):
+        static.reset(torch.arange(3), {"obstacles": mover})
+    state, _ = task.reset(torch.arange(3), {"centers": [[0.6, 0.4, 0.8]], "radii": [0.05]})
+    assert state.scene.spheres.active[:, :2].tolist() == [[True, False]] * 3
+
+
+def test_gymnasiums_checker_passes_on_a_scene_env():
+    from gymnasium.utils.env_checker import check_env
+
+    from torchfabrics.envs import PandaReachEnv
+
+    env = PandaReachEnv(table="box", shelf=True, moving=2)
+    assert env.observation_space.shape == (env.task.obs_dim,)
+    check_env(env, skip_render_check=True)
+
+
+def test_the_adversary_searches_each_scene():
+    """Hill climbing over open-loop actions on the true shapes: no violation in a static scene (a shelf on a box
+    table); in a moving scene its violations exclude the struck episodes, counted apart."""
+    from torchfabrics.envs.adversary import hill_climb
+
+    result = hill_climb(PandaReachTask(**SCENES["shelf"]), scenes=2, horizon=8, rounds=1, population=4, seed=0)
+    assert result.raises == 0 and result.violations == 0 and result.struck == 0 and result.min_score > 0
+    moving = hill_climb(PandaReachTask(**SCENES["moving"]), scenes=2, horizon=8, rounds=1, population=4, seed=0)
+    assert moving.raises == 0 and moving.violations == 0 and moving.episodes == 10
+
+
+def test_render_draws_every_kind():
+    """A frame of a scene with spheres, a box table, a shelf, moving spheres and the camera's points; and every kind
+    on 2-D and 3-D axes, each drawing something."""
+    from matplotlib.figure import Figure
+
+    from torchfabrics.components import Capsules
+    from torchfabrics.envs import PandaReachEnv
+    from torchfabrics.envs.render import _draw_2d, _draw_3d
+
+    env = PandaReachEnv(render_mode="rgb_array", table="box", shelf=True, moving=2, point_cloud=32)
+    env.reset(seed=0)
+    frame = env.render()
+    assert frame.shape == (400, 400, 3) and frame.std() > 10
+    lo, hi = np.array([-1.0, -1.0, -1.0]), np.array([1.0, 1.0, 1.0])
+    shapes = {
+        Spheres: {"centers": np.zeros(3), "radii": 0.2, "sizes": 0.2},
+        Capsules: {"starts": np.zeros(3), "ends": np.ones(3) * 0.5, "radii": 0.1, "sizes": 0.1},
+        Boxes: {"centers": np.zeros(3), "half_extents": np.full(3, 0.3), "rotations": np.eye(3), "sizes": 0.0},
+        Planes: {"normals": np.array([0.0, 0.0, 1.0]), "offsets": -0.5, "sizes": 0.0},
+        Points: {"points": np.zeros(3), "radii": 0.0, "sizes": 0.0},
+    }
+    for kind, fields in shapes.items():
+        flat = {k: (v[:2] if isinstance(v, np.ndarray) and v.ndim == 1 else v) for k, v in fields.items()}
+        if kind is Boxes:
+            flat["rotations"] = np.eye(2)
+        if kind is Planes:
+            flat["normals"] = np.array([0.0, 1.0])
+        ax = Figure().add_subplot()
+        _draw_2d(ax, kind, flat, lo[:2], hi[:2], False)
+        assert len(ax.patches) + len(ax.lines) > 0, kind
+        ax3 = Figure().add_subplot(projection="3d")
+        _draw_3d(ax3, kind, fields, lo, hi, False)
+        assert len(ax3.collections) > 0, kind
