@@ -161,7 +161,7 @@ def test_the_map_raises_when_a_link_enters_a_circle_between_its_points():
     task = PlanarArmTask(dtype=D)
     with pytest.raises(ValueError, match="inside an obstacle"):  # the env's start check measures the links
         task.reset(torch.tensor([7]), {"q": q[0], "centers": middle[0], "radii": [0.15]})
-    one = Scene(q[:, :2], middle, torch.tensor([[0.15]], dtype=D), torch.ones(1, 1, dtype=torch.bool))
+    one = Scene(q[:, :2], (Spheres(middle, torch.tensor([[0.15]], dtype=D)),))
     assert float(task.clearance(q, one)) == pytest.approx(-0.15)  # the circle's centre is on the link
 
 

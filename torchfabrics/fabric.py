@@ -271,7 +271,7 @@ class Fabric(nn.Module):
         # (B, n, n), (B, n, 3) = [f_h, f_e, d_q psi] (+ the momentum u with moving inputs); with return_info He, psi
         # (B,) and the barrier terms (B, m)
         M, F, He, psi, barriers, work = self._pull(ctx, return_info, moving)
-        sol = solve(M, F[..., [0, 2, 3]] if moving else F[..., ::2])  # (B, n, 2): h, M^-1 d_q psi (, v = M^-1 u)
+        sol = solve(M, F[..., [0, 2, 3]] if moving else F[..., ::2])  # (B, n, 2 or 3): h, M^-1 d_q psi (, v = M^-1 u)
         h, accel, force = sol[..., 0], -sol[..., 0] - sol[..., 1], F[..., 2]
         # the velocity the fabric energizes and damps: qd, or with moving inputs the relative velocity v
         vel = sol[..., 2] if moving else qd

@@ -31,7 +31,7 @@ import torch
 from torch import Tensor
 
 from ..checks import check_tensor, data_checks
-from ..tree import rebuild
+from ..tree import broadcast, rebuild
 
 __all__ = ["Boxes", "Capsules", "Obstacles", "Planes", "Points", "Spheres", "as_obstacle_sets", "sphere_gap"]
 
@@ -158,10 +158,15 @@ class Obstacles:
         return rebuild(self, **fields)
 
     def empty_like(self, batch: int, slots: int) -> Obstacles:
-        """A set of this kind with ``slots`` empty (masked) slots per row."""
+        """A set of this kind and structure (motion, rotations) with ``slots`` empty (masked) slots for ``batch`` rows
+        (this set's batch, or any from a batch-1 set): padding for a fixed slot count."""
+        if batch != self.batch and self.batch != 1:
+            raise ValueError(f"batch must be {self.batch} (or the set's batch must be 1); got {batch}")
+        if not self.count:
+            raise ValueError("empty_like needs a set with at least one slot (its values fill the empty slots)")
         index = torch.zeros(self.batch, slots, dtype=torch.long, device=self._first.device)
-        taken = self.take(index)
-        mask = torch.zeros(self.batch, slots, dtype=torch.bool, device=self._first.device)
+        taken = broadcast(self.take(index), batch)
+        mask = torch.zeros(batch, slots, dtype=torch.bool, device=self._first.device)
         return rebuild(taken, mask=mask)
 
     # geometry -----------------------------------------------------------------------------------------------------
