@@ -108,7 +108,7 @@ def test_integrator_arguments_are_checked():
     for dt in (0.0, -0.1, float("nan"), float("inf")):
         with pytest.raises(ValueError, match="dt must be a finite number > 0"):
             tf.step(accel, q, qd, dt)
-    for steps in (-1, 2.5):
+    for steps in (-1, 2.5, 3.0, "3"):
         with pytest.raises(ValueError, match="steps must be a non-negative integer"):
             tf.rollout(accel, q, qd, 0.1, steps)
     with pytest.raises(ValueError, match="checkpoint_every must be a non-negative integer"):
@@ -159,3 +159,23 @@ def test_bad_constructor_arguments():
         RepulsionGeometry((0.0, 0.0), 1.0, lam=-0.7)
     with pytest.raises(ValueError, match=r"q must have shape \(B, 2\)"):
         CircleBarrier((0.0, 0.0), 1.0)(torch.ones(4, 3, dtype=D))
+
+
+@pytest.mark.parametrize("a4", [float("nan"), float("inf"), -1.0])
+def test_barrier_offset_must_be_finite_and_non_negative(a4):
+    with pytest.raises(ValueError, match="a4 must be a finite number >= 0"):
+        JointLimits([-1.0, -1.0], [1.0, 1.0], a4=a4)
+
+
+@pytest.mark.parametrize(
+    "field, value, message",
+    [
+        ("max_halvings", 2000, r"max_halvings must be an integer in \[1, 52\]"),
+        ("max_proposals", 10**9, r"max_proposals must be an integer in \[1, 4096\]"),
+        ("max_proposals", 0, "max_proposals must be an integer >= 1"),
+        ("max_halvings", 4.0, "max_halvings must be an integer"),
+    ],
+)
+def test_safety_work_bounds_are_capped(field, value, message):
+    with pytest.raises((TypeError, ValueError), match=message):
+        tf.integrate.Safety(**{field: value})

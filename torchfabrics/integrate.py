@@ -58,7 +58,7 @@ from torch import Tensor
 from torch.utils.checkpoint import checkpoint
 
 from . import tree
-from .checks import check_positive, check_state, unchecked
+from .checks import check_int, check_positive, check_state, unchecked
 from .fabric import Fabric
 
 Accel = Callable[..., Tensor]  # accel(q (B, n), qd (B, n), **inputs) -> qdd (B, n)
@@ -104,6 +104,18 @@ def _integrator(method: str):
     return INTEGRATORS[method]
 
 
+def _count(value: object, name: str) -> int:
+    """A non-negative int (an integral float such as 3.0 is refused too: counts are ints)."""
+    try:
+        return check_int(value, name)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a non-negative integer; got {value!r}") from None
+
+
+MAX_HALVINGS = 52  # a substep below dt / 2**52 is below float64 resolution of dt
+MAX_PROPOSALS = 4096  # the largest per-row work a Safety may allow in one step
+
+
 @dataclass(frozen=True)
 class Safety:
     """The safe step's constants (see the module docstring); the defaults keep the guarantee for every dt.
@@ -112,8 +124,9 @@ class Safety:
     energy_rate: allowed relative rise of He + psi per second of a step (the integrator's error), >= 0.
     speed_cap: with moving inputs (whose work may raise the energy), a step may not take |qd| above the larger of the
         start's and ``speed_cap`` times the fabric's speed-control target, > 0 (no cap without speed control).
-    max_halvings: a row whose step would fall below dt / 2**max_halvings stalls.
-    max_proposals: a row that has made this many proposals within one step stalls.
+    max_halvings: a row whose step would fall below dt / 2**max_halvings stalls, in [1, 52] (a float64 mantissa).
+    max_proposals: a row that has made this many proposals within one step stalls, in [1, 4096] (the bound on a
+        step's work per row).
     """
 
     fraction: float = 0.5
@@ -127,10 +140,10 @@ class Safety:
             raise ValueError(f"fraction must be in (0, 1); got {self.fraction!r}")
         check_positive(self.energy_rate, "energy_rate", allow_zero=True)
         check_positive(self.speed_cap, "speed_cap")
-        for name in ("max_halvings", "max_proposals"):
-            v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, int) or v < 1:
-                raise ValueError(f"{name} must be a positive integer; got {v!r}")
+        for name, most in (("max_halvings", MAX_HALVINGS), ("max_proposals", MAX_PROPOSALS)):
+            v = check_int(getattr(self, name), name, 1)
+            if v > most:
+                raise ValueError(f"{name} must be an integer in [1, {most}]; got {v}")
 
 
 @dataclass(frozen=True)
@@ -375,10 +388,7 @@ def rollout(
     only the block boundaries (about steps/k states) at the cost of one extra forward pass.
     """
     q, qd = check_state(q, qd)
-    if isinstance(steps, bool) or int(steps) != steps or steps < 0:
-        raise ValueError(f"steps must be a non-negative integer; got {steps}")
-    if isinstance(checkpoint_every, bool) or int(checkpoint_every) != checkpoint_every or checkpoint_every < 0:
-        raise ValueError(f"checkpoint_every must be a non-negative integer; got {checkpoint_every}")
+    steps, checkpoint_every = _count(steps, "steps"), _count(checkpoint_every, "checkpoint_every")
     _integrator(method)
     dt, safe = check_positive(dt, "dt"), isinstance(accel, Fabric)
 

@@ -13,12 +13,14 @@ from pathlib import Path
 from stable_baselines3.common.callbacks import BaseCallback
 from stable_baselines3.common.off_policy_algorithm import OffPolicyAlgorithm
 
+from .agent_files import write_replay_buffer
 from .config import RunConfig
 from .evaluation import Metrics, evaluate, read_csv, write_csv
 
 CHECKPOINT = "checkpoint"  # folder of the latest checkpoint in a run directory
 PREVIOUS = "checkpoint.prev"  # the checkpoint before it: where a run resumes if the latest is corrupted
 STAGING = "checkpoint.tmp"  # a checkpoint being written (swapped in by renames once complete)
+REPLAY_BUFFER = "replay_buffer.npz"  # an off-policy agent's replay buffer in a checkpoint (agent_files)
 
 
 class CorruptCheckpoint(ValueError):
@@ -100,7 +102,7 @@ class CurveCallback(BaseCallback):
 
 class ResumableCheckpointCallback(BaseCallback):
     """Every ``every`` env steps, replace ``folder``'s checkpoint: ``model.zip``, the replay buffer of an
-    off-policy agent (``replay_buffer.pkl``) and ``state.json`` (steps, wall_s, cpu_s), written last
+    off-policy agent (``replay_buffer.npz``, numpy arrays) and ``state.json`` (steps, wall_s, cpu_s), written last
     (``save_checkpoint``: atomically, keeping the previous checkpoint in ``checkpoint.prev``), from which ``train``
     resumes. Unlike SB3's ``CheckpointCallback``, it keeps no numbered history of snapshots."""
 
@@ -133,7 +135,7 @@ def save_checkpoint(model, folder: Path, clock: Clock) -> None:
     def write(staging: Path) -> None:
         model.save(staging / "model.zip")
         if isinstance(model, OffPolicyAlgorithm):
-            model.save_replay_buffer(staging / "replay_buffer.pkl")
+            write_replay_buffer(model, staging / REPLAY_BUFFER)
 
     commit_checkpoint(folder, int(model.num_timesteps), clock, write)
 

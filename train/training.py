@@ -24,10 +24,12 @@ from stable_baselines3.common.vec_env import VecMonitor
 from torchfabrics.envs.rng import mix
 from torchfabrics.envs.sb3 import make_sb3_env
 
+from .agent_files import read_agent, read_replay_buffer
 from .algos import ALGORITHMS, make_model
 from .callbacks import (
     CHECKPOINT,
     PREVIOUS,
+    REPLAY_BUFFER,
     STAGING,
     Clock,
     CorruptCheckpoint,
@@ -174,15 +176,15 @@ def _load_checkpoint_agent(config: RunConfig, folder: Path, env) -> BaseAlgorith
     """``load_agent`` of a checkpoint folder; any failure to read a file is a ``CorruptCheckpoint`` naming it."""
     path = folder / "model.zip"
     try:
-        model = ALGORITHMS[config.algo].load(path, env=env, device="cpu")
-    except Exception as error:  # zipfile, pickle, torch and SB3 raise many types on damaged files
+        model = read_agent(config, path, env)
+    except Exception as error:  # zipfile, torch and SB3 raise many types on damaged files
         raise CorruptCheckpoint(f"corrupted checkpoint file {path}: {type(error).__name__}: {error}") from None
-    buffer = folder / "replay_buffer.pkl"
+    buffer = folder / REPLAY_BUFFER
     if isinstance(model, OffPolicyAlgorithm):
         if not buffer.exists():
             raise CorruptCheckpoint(f"corrupted checkpoint {folder}: the off-policy agent's {buffer.name} is missing")
         try:
-            model.load_replay_buffer(buffer)
+            read_replay_buffer(model, buffer)
         except Exception as error:
             raise CorruptCheckpoint(f"corrupted checkpoint file {buffer}: {type(error).__name__}: {error}") from None
     return model
@@ -203,12 +205,9 @@ def model_path(config: RunConfig, run_dir: Path) -> Path:
 
 
 def load_agent(config: RunConfig, path: Path, env=None):
-    """The agent saved at ``path`` (``model_path``) of a run of ``config``: an SB3 model (its replay buffer too, if
-    saved) or, for the rllib engine, an ``RLlibPolicy``."""
+    """The agent saved at ``path`` (``model_path``) of a run of ``config``: an SB3 model, rebuilt from the config
+    with the file's tensors only (``agent_files``: safe to load from strangers), or, for the rllib engine, an
+    ``RLlibPolicy`` (Ray's checkpoints unpickle: trusted sources only)."""
     if config.engine == "rllib":
         return rllib_engine().load_policy(path)
-    model = ALGORITHMS[config.algo].load(path, env=env, device="cpu")
-    buffer = Path(path).parent / "replay_buffer.pkl"
-    if isinstance(model, OffPolicyAlgorithm) and buffer.exists():
-        model.load_replay_buffer(buffer)
-    return model
+    return read_agent(config, path, env)

@@ -46,7 +46,7 @@ class BarrierPotential(Potential):
     def __init__(self, a1: float = 0.4, a2: float = 0.2, a3: float = 20.0, a4: float = 5.0):
         super().__init__()
         self.a1, self.a2 = check_positive(a1, "a1"), check_positive(a2, "a2", allow_zero=True)
-        self.a3, self.a4 = check_positive(a3, "a3"), float(a4)
+        self.a3, self.a4 = check_positive(a3, "a3"), check_positive(a4, "a4", allow_zero=True)
 
     def forward(self, x: Tensor) -> Tensor:
         return self.a1 / (x * x) + self.a2 * F.softplus(-self.a3 * (x - self.a4))
