@@ -61,6 +61,15 @@ def check_seed(seed: object, name: str = "seed", count: int = 1) -> int:
     return seed
 
 
+
+def as_actions(action, device) -> torch.Tensor:
+    """Gymnasium actions (array-like of real numbers) as a float64 tensor: the task checks and clips them in float64
+    before its own dtype (1e39 is an action beyond the box, not inf); complex or boolean actions raise TypeError."""
+    array = np.asarray(action)
+    if array.dtype.kind not in "fiu":
+        raise TypeError(f"action must hold real numbers; got dtype {array.dtype}")
+    return torch.as_tensor(array.astype(np.float64), device=device)
+
 class FabricEnv(gym.Env):
     """A single fabric environment; subclasses set ``task_class`` (and the docstring)."""
 
@@ -106,7 +115,7 @@ class FabricEnv(gym.Env):
     def step(self, action):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        a = torch.as_tensor(np.asarray(action, dtype=np.float64), dtype=self.task.dtype, device=self.task.device)
+        a = as_actions(action, self.task.device)
         if a.shape != (self.task.action_dim,):
             raise ValueError(f"action must have shape ({self.task.action_dim},); got {tuple(a.shape)}")
         self._state, obs, reward, terminated, info = self.task.step(self._state, a[None])
@@ -204,7 +213,7 @@ class FabricVectorEnv(VectorEnv):
     def step(self, actions):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        a = torch.as_tensor(np.asarray(actions, dtype=np.float64), dtype=self.task.dtype, device=self.task.device)
+        a = as_actions(actions, self.task.device)
         # the step and any autoreset are computed first and committed together: if either raises, the state and
         # the step / episode counters are those before the call
         state, obs, reward, terminated, info = self._step(self._state, a)

@@ -476,12 +476,16 @@ class FabricTask:
             raise TypeError(f"action must be a torch.Tensor of shape ({batch}, {self.action_dim})")
         if action.shape != (batch, self.action_dim):
             raise ValueError(f"action must have shape ({batch}, {self.action_dim}); got {tuple(action.shape)}")
-        action = action.to(dtype=self.dtype, device=self.device)
-        if not bool(torch.isfinite(action).all()):
-            bad = torch.nonzero(~torch.isfinite(action).all(-1)).flatten()[:8].tolist()
+        if action.is_complex() or action.dtype == torch.bool:
+            raise TypeError(f"action must hold real numbers; got dtype {action.dtype}")
+        # checked and clipped in its own float dtype: 1e39 is finite in float64, inf once cast to float32
+        action = action.to(device=self.device, dtype=action.dtype if action.is_floating_point() else self.dtype)
+        finite = torch.isfinite(action).all(-1)
+        if not bool(finite.all()):
+            bad = torch.nonzero(~finite).flatten()[:8].tolist()
             raise ValueError(f"action must be finite; NaN or inf at batch entries {bad}")
         clipped = (action.abs() > 1).any(-1)
-        return action.clamp(-1.0, 1.0), clipped
+        return action.clamp(-1.0, 1.0).to(self.dtype), clipped
 
     # measurements --------------------------------------------------------------------------------
     def observation(self, state: State, ee: Tensor | None = None) -> Tensor:

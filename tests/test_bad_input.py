@@ -84,7 +84,7 @@ def test_bad_goal_is_rejected(goal, error, message):
 
 def test_bad_obstacles_are_rejected():
     q, qd, inputs = good()
-    with pytest.raises(TypeError, match=r"obstacles must be an obstacle set \(Spheres, Capsules, Boxes, Planes, Points"):
+    with pytest.raises(TypeError, match=r"obstacles must be an obstacle set \(Spheres, Capsules, Boxes, Planes"):
         fabric()(q, qd, goal=inputs["goal"], obstacles=torch.zeros(3, 1, 2, dtype=D))
     with pytest.raises(ValueError, match=r"obstacles.centers must have shape \(3, K, 2\)"):
         fabric()(

@@ -89,3 +89,24 @@ def test_bad_reset_options_raise(env_id):
     ee = env.unwrapped.task.end_effector(env.unwrapped.state.q)[0]
     with pytest.raises(ValueError, match="start state outside the limits or inside an obstacle"):
         env.reset(seed=5, options={"centers": [ee.tolist()], "radii": [0.2]})
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_huge_and_non_real_actions(env_id):
+    """1e39 is beyond the box (clipped and flagged, as 2.5), not 'NaN or inf' once cast to float32; complex and
+    boolean actions raise naming their dtype (a complex action would otherwise lose its imaginary part silently)."""
+    a, b = gym.make(env_id), gym.make(env_id)
+    a.reset(seed=2)
+    b.reset(seed=2)
+    A = a.action_space.shape[0]
+    obs_a, *_, info_a = a.step(np.full(A, 1e39))
+    obs_b, *_, info_b = b.step(np.ones(A))
+    np.testing.assert_array_equal(obs_a, obs_b)
+    assert info_a["action_clipped"] and not info_b["action_clipped"]
+    for bad in (np.zeros(A, dtype=complex), np.zeros(A, dtype=bool)):
+        with pytest.raises(TypeError, match=f"action must hold real numbers; got dtype {bad.dtype}"):
+            a.step(bad)
+    vec = gym.make_vec(env_id, num_envs=2)
+    vec.reset(seed=0)
+    with pytest.raises(TypeError, match="action must hold real numbers"):
+        vec.step(np.zeros((2, A), dtype=complex))

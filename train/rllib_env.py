@@ -13,12 +13,11 @@ from __future__ import annotations
 import numbers
 
 import gymnasium as gym
-import numpy as np
 import torch
 from gymnasium.vector import AutoresetMode, VectorEnv
 
 from torchfabrics.envs import portable_id
-from torchfabrics.envs.base import FabricVectorEnv, check_seed
+from torchfabrics.envs.base import FabricVectorEnv, as_actions, check_seed
 from torchfabrics.envs.rng import episode_key
 from torchfabrics.envs.state import tree_put
 
@@ -61,7 +60,7 @@ class NextStepVectorEnv(VectorEnv):
         instead (their action is ignored: reward 0, not terminated, not truncated)."""
         if self._state is None:
             raise RuntimeError("call reset() before step()")
-        a = torch.as_tensor(np.asarray(actions, dtype=np.float64), dtype=self.task.dtype, device=self.task.device)
+        a = as_actions(actions, self.task.device)
         state, obs, reward, terminated, _ = self.task.step(self._state, a)
         steps = self._steps + 1
         truncated = (steps >= self.max_episode_steps) & ~terminated
