@@ -285,7 +285,7 @@ class FabricTask:
         obstacle set or a tuple of sets (``torchfabrics.components``) that replaces the scene's obstacles, each
         filling the next slot group of its kind in layout order (batch 1 or B, at most the group's slots; moving
         groups take velocities), every other group emptied (sensed groups are recomputed). Raises ValueError for a
-        start that is not collision free.
+        start that is not collision free, or a given goal or obstacle that puts the goal inside a static obstacle.
         """
         q, scene = self.sample(self.draws.draw(keys, self.dtype, self.device))
         if options:
@@ -296,6 +296,12 @@ class FabricTask:
         if not bool(inside.all()):
             bad = torch.nonzero(~inside).flatten()[:8].tolist()
             raise ValueError(f"start state outside the limits or inside an obstacle/floor at batch entries {bad}")
+        if options and {"goal", "obstacles", "centers"} & set(options):  # sampled scenes keep their goals free
+            static = [s for s in self.sets(scene, "measured") if not s.moving]
+            buried = smallest(gaps(static, scene.goal[:, None])) <= 0
+            if bool(buried.any()):
+                bad = torch.nonzero(buried).flatten()[:8].tolist()
+                raise ValueError(f"options: the goal lies inside an obstacle at batch entries {bad} (unreachable)")
         zeros = torch.zeros_like(q)
         state = State(q, zeros, scene, torch.zeros(q.shape[0], dtype=torch.int64, device=self.device))
         return state, self.observation(state)

@@ -89,6 +89,11 @@ def test_bad_reset_options_raise(env_id):
     ee = env.unwrapped.task.end_effector(env.unwrapped.state.q)[0]
     with pytest.raises(ValueError, match="start state outside the limits or inside an obstacle"):
         env.reset(seed=5, options={"centers": [ee.tolist()], "radii": [0.2]})
+    goal = env.unwrapped.state.scene.goal[0]
+    gap = float((goal - ee).norm())
+    assert gap > 0.05  # a ball of radius gap / 2 on the goal leaves the start free
+    with pytest.raises(ValueError, match=r"the goal lies inside an obstacle at batch entries \[0\]"):
+        env.reset(seed=5, options={"centers": [goal.tolist()], "radii": [gap / 2]})
 
 
 @pytest.mark.parametrize("env_id", IDS)
