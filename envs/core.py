@@ -49,6 +49,7 @@ from typing import NamedTuple
 import torch
 from torch import Tensor
 
+from torchfabrics import tree
 from torchfabrics.checks import unchecked
 from torchfabrics.components import Spheres
 from torchfabrics.fabric import Fabric
@@ -64,13 +65,14 @@ from torchfabrics.integrate import (
 )
 
 from .config import TaskConfig, make_config
-from .rng import Draws
+from .rng import Draws, mix
 from .scene import Slots, advance, bounce, fill, gaps, smallest
 from .scene import empty as empty_set
 from .scene import features as slot_features
 from .state import Scene, State
 
 ACTION_MODES = ("potential", "acceleration")
+REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
 PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
 
 
@@ -285,17 +287,28 @@ class FabricTask:
         obstacle set or a tuple of sets (``torchfabrics.components``) that replaces the scene's obstacles, each
         filling the next slot group of its kind in layout order (batch 1 or B, at most the group's slots; moving
         groups take velocities), every other group emptied (sensed groups are recomputed). Raises ValueError for a
-        start that is not collision free, or a given goal or obstacle that puts the goal inside a static obstacle.
+        start that is not collision free (a sampled one is drawn again with a new key, up to ``REDRAWS`` draws), or a
+        given goal or obstacle that puts the goal inside a static obstacle.
         """
         q, scene = self.sample(self.draws.draw(keys, self.dtype, self.device))
         if options:
             q, scene = self._apply_options(q, scene, dict(options))
         scene = self.settle(scene, q)
-        m = self.measure(q, scene)
-        inside = (m.limit_margin > 0) & (m.clearance > 0)
-        if not bool(inside.all()):
-            bad = torch.nonzero(~inside).flatten()[:8].tolist()
-            raise ValueError(f"start state outside the limits or inside an obstacle/floor at batch entries {bad}")
+        bad = self._colliding(q, scene)
+        for attempt in range(1, 0 if options else REDRAWS):  # a sampled start that collides: drawn again, new key
+            if not bool(bad.any()):
+                break
+            index = torch.nonzero(bad).flatten()
+            redraw = mix(keys[index] ^ attempt)
+            q2, scene2 = self.sample(self.draws.draw(redraw, self.dtype, self.device))
+            scene2 = self.settle(scene2, q2)
+            q, scene = q.index_put((index,), q2), tree.put(scene, index, scene2)
+            bad = bad.index_put((index,), self._colliding(q2, scene2))
+        if bool(bad.any()):
+            rows = torch.nonzero(bad).flatten()[:8].tolist()
+            tried = "" if options else f" after {REDRAWS} draws (the scene sampler leaves no free start)"
+            where = f"at batch entries {rows}{tried}"
+            raise ValueError(f"start state outside the limits or inside an obstacle/floor {where}")
         if options and {"goal", "obstacles", "centers"} & set(options):  # sampled scenes keep their goals free
             static = [s for s in self.sets(scene, "measured") if not s.moving]
             buried = smallest(gaps(static, scene.goal[:, None])) <= 0
@@ -305,6 +318,11 @@ class FabricTask:
         zeros = torch.zeros_like(q)
         state = State(q, zeros, scene, torch.zeros(q.shape[0], dtype=torch.int64, device=self.device))
         return state, self.observation(state)
+
+    def _colliding(self, q: Tensor, scene: Scene) -> Tensor:
+        """(B,) bool: starts outside the limits or not collision free."""
+        m = self.measure(q, scene)
+        return ~((m.limit_margin > 0) & (m.clearance > 0))
 
     def settle(self, scene: Scene, q: Tensor) -> Scene:
         """``scene`` made ready for the next step from the robot's configurations q (B, n): every moving physical group

@@ -69,3 +69,25 @@ def test_seeding_reproduces_episodes_and_options_fix_the_scene(env_id):
     np.testing.assert_allclose(scene.goal[0].numpy(), goal, atol=1e-6)
     assert scene.mask[0].tolist() == [True, True] + [False] * (task.num_obstacles - 2)
     np.testing.assert_allclose(scene.radii[0, :2].numpy(), radii, atol=1e-6)
+
+
+def test_a_colliding_draw_is_drawn_again_and_autoreset_never_wedges(monkeypatch):
+    """A sampler whose starts are outside the limits whenever x > 0 (about half the draws): resets and autoresets
+    draw those rows again with new keys and go on; a sampler that never gives a free start raises, naming the
+    draws."""
+    vec = gym.make_vec("torchfabrics/PointMass-v0", num_envs=8, max_episode_steps=3)
+    task = vec.unwrapped.task
+    original = task.sample
+
+    def sample(u):
+        q, scene = original(u)
+        return torch.where(q[:, :1] > 0, task.upper + 1.0, q), scene
+
+    monkeypatch.setattr(task, "sample", sample)
+    vec.reset(seed=3)
+    for _ in range(30):  # 10 autoresets of every env
+        vec.step(np.zeros((8, 2)))
+        assert bool((task.limit_margin(vec.unwrapped.state.q) > 0).all())
+    monkeypatch.setattr(task, "sample", lambda u: (original(u)[0] + 100.0, original(u)[1]))
+    with pytest.raises(ValueError, match=r"after 16 draws \(the scene sampler leaves no free start\)"):
+        vec.reset(seed=4)
