@@ -55,10 +55,14 @@ def close(a, b, dtype):
 def test_compiled_point_mass_equals_eager_at_every_batch_size_with_two_graphs(dtype):
     fabric = point_mass_fabric().to(dtype)
     compiled = tf.compile(fabric)
-    for B in (1, 1, 5, 64, 7, 1):
+    for B in (1, 1, 5, 64, 7, 1, 0):
         q, qd, inputs = point_mass_case(B, dtype)
-        close(compiled(q, qd, **inputs), fabric(q, qd, **inputs), dtype)
-    assert compiled.compiles == 2  # batch 1 and one dynamic graph for every B >= 2
+        want = fabric(q, qd, **inputs)
+        got = compiled(q, qd, **inputs)
+        assert got.shape == want.shape == (B, 2)
+        if B:
+            close(got, want, dtype)
+    assert compiled.compiles == 2  # batch 1 and one dynamic graph for every B >= 2 (B = 0: eager, as eager)
     assert compiled.fallbacks == 0  # every call after a graph's first took the compiled path
     assert len(compiled.compile_seconds) == 2 and min(compiled.compile_seconds) > 0
 
@@ -115,13 +119,25 @@ def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path):
     path = export(fabric, tmp_path / "panda.pt2", q, qd, **inputs)
     data = tmp_path / "data.pt"
     torch.save({"q": q, "qd": qd, "centers": centers.contiguous(), "goal": inputs["goal"].contiguous()}, data)
-    script = (
+    script = (  # the checked loader: each bad call's error message, B = 1 and B = 0 from the dynamic package
         "import torch, sys\n"
-        "run = torch._inductor.aoti_load_package(sys.argv[1]); d = torch.load(sys.argv[2])\n"
+        "from torchfabrics.compiled import load_exported\n"
+        "run = load_exported(sys.argv[1]); d = torch.load(sys.argv[2])\n"
         "B = 5; q = torch.cat([d['q'], d['q'][:2]]); qd = torch.cat([d['qd'], d['qd'][:2]])\n"
         "c = torch.cat([d['centers'], d['centers'][:2]]); goal = torch.cat([d['goal'], d['goal'][:2]])\n"
-        "qdd, ok = run(q, qd, goal, c, torch.full((B, 2), 0.08), torch.ones(B, 2, dtype=torch.bool))\n"
-        "torch.save({'qdd': qdd, 'ok': ok}, sys.argv[3])\n"
+        "args = [q, qd, goal, c, torch.full((B, 2), 0.08), torch.ones(B, 2, dtype=torch.bool)]\n"
+        "qdd, ok = run(*args)\n"
+        "bad = {'f64': [q.double(), *args[1:]], 'float mask': [*args[:5], args[5].float()],\n"
+        "       'width': [q[:, :6], *args[1:]], 'missing': args[:5]}\n"
+        "errors = {}\n"
+        "for k, v in bad.items():\n"
+        "    try:\n"
+        "        run(*v)\n"
+        "    except (TypeError, ValueError) as e:\n"
+        "        errors[k] = str(e)\n"
+        "one, ok_one = run(*(t[:1] for t in args)); none, ok_none = run(*(t[:0] for t in args))\n"
+        "torch.save({'qdd': qdd, 'ok': ok, 'errors': errors, 'one': one, 'ok_one': ok_one, 'none': none,\n"
+        "            'ok_none': ok_none, 'names': run.names}, sys.argv[3])\n"
     )
     out = tmp_path / "out.pt"
     done = subprocess.run(
@@ -130,6 +146,15 @@ def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path):
     assert done.returncode == 0, done.stderr[-2000:]
     got = torch.load(out)
     assert bool(got["ok"].all())
+    assert got["names"] == ["q", "qd", "goal", "obstacles.centers", "obstacles.radii", "obstacles.mask"]
+    assert got["errors"] == {
+        "f64": "q must have dtype torch.float32 (the exported one); got torch.float64",
+        "float mask": "obstacles.mask must have dtype torch.bool (the exported one); got torch.float32",
+        "width": "q must have shape (5, 7); got (5, 6)",
+        "missing": f"the package takes 6 tensors ({', '.join(got['names'])}); got 5",
+    }
+    close(got["one"], got["qdd"][:1], torch.float32)
+    assert bool(got["ok_one"].all()) and got["none"].shape == (0, 7) and got["ok_none"].shape == (0,)
     want = fabric(
         torch.cat([q, q[:2]]),
         torch.cat([qd, qd[:2]]),

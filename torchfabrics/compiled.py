@@ -16,16 +16,19 @@ skipped after the first compiled call. Inductor's caches (on by default, in the 
 process compile faster (bench/bench_compile.py).
 
 ``export(fabric, path, q, qd, **inputs)`` writes an AOTInductor package (``.pt2``) that a control loop loads with
-``load_exported(path)`` (or ``torch._inductor.aoti_load_package``) and calls without Python fabric code or
-recompiling: ``(q, qd, *inputs) -> (qdd, ok)``, the inputs flattened in ``fabric.inputs`` order by
-``torchfabrics.tree.flatten`` (an obstacle set field by field, its None fields left out but a missing mask given as
-all True; a tuple of sets set by set).
+``load_exported(path)`` and calls without Python fabric code or recompiling: ``(q, qd, *inputs) -> (qdd, ok)``, the
+inputs flattened in ``fabric.inputs`` order by ``torchfabrics.tree.flatten`` (an obstacle set field by field, its
+None fields left out but a missing mask given as all True; a tuple of sets set by set). The package records its
+signature (each tensor's name, dtype and trailing shape; the batch: any, or the exported one), and
+``load_exported``'s ``ExportedFabric`` checks every call against it (TypeError / ValueError naming the tensor), and
+serves B = 0 and B = 1 from a dynamic-batch package. ``torch._inductor.aoti_load_package`` runs it unchecked.
 Obstacle sets are padded: a change in how many slots are active changes no shape and recompiles nothing.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import json
 import logging
 import time
 import types
@@ -40,7 +43,7 @@ from .components.shapes import Obstacles
 from .fabric import Fabric, FabricInfo, broadcast_inputs
 from .spec import NEAR_SINGULAR, condition_estimate
 
-__all__ = ["CompiledFabric", "compile", "export", "load_exported"]
+__all__ = ["CompiledFabric", "ExportedFabric", "compile", "export", "load_exported"]
 
 _LOG = logging.getLogger(__name__)
 
@@ -50,18 +53,19 @@ def _flatten(fabric: Fabric, inputs: dict) -> list[Tensor]:
     return _leaves(fabric, inputs)[0]
 
 
+def _masked(value):
+    """An input with each obstacle set's missing mask given as all True."""
+    if isinstance(value, tuple | list):
+        return type(value)(_masked(v) for v in value)
+    if isinstance(value, Obstacles) and value.mask is None:
+        return tree.rebuild(value, mask=value.active)
+    return value
+
+
 def _leaves(fabric: Fabric, inputs: dict) -> tuple[list[Tensor], tuple]:
     """``tree.flatten`` of the inputs in ``fabric.inputs`` order, an obstacle set's missing mask as all True (so a
     padded set has one layout whether or not it was given a mask)."""
-
-    def masked(value):
-        if isinstance(value, tuple | list):
-            return type(value)(masked(v) for v in value)
-        if isinstance(value, Obstacles) and value.mask is None:
-            return tree.rebuild(value, mask=value.active)
-        return value
-
-    return tree.flatten([masked(inputs[name]) for name in fabric.inputs])
+    return tree.flatten([_masked(inputs[name]) for name in fabric.inputs])
 
 
 class _Flat(nn.Module):
@@ -113,6 +117,8 @@ class CompiledFabric:
 
     def __call__(self, q: Tensor, qd: Tensor, return_info: bool = False, **inputs):
         """qdd (B, n) (and a ``FabricInfo`` with ``return_info``), as ``fabric(q, qd, **inputs)``."""
+        if isinstance(q, Tensor) and q.ndim == 2 and q.shape[0] == 0:  # no graph for an empty batch: eager's
+            return self.fabric(q, qd, return_info=return_info, **inputs)
         with unchecked():  # shapes, dtypes and names here; the values in the graph's ok flag
             q, qd = check_state(q, qd)
             check_inputs(inputs, self._names, "CompiledFabric")
@@ -175,12 +181,67 @@ def export(fabric: Fabric, path, q: Tensor, qd: Tensor, dynamic_batch: bool = Tr
     if dynamic_batch:
         batch = torch.export.Dim("batch", min=2)
         shapes = ({0: batch}, {0: batch}, tuple({0: batch} for _ in flat))  # q, qd and the *flat varargs
+    names = ["q", "qd", *tree.paths([_masked(inputs[name]) for name in fabric.inputs])]
+    names[2:] = [_input_name(fabric.inputs, p) for p in names[2:]]
+    signature = {
+        "batch": None if dynamic_batch else q.shape[0],
+        "tensors": [[name, str(t.dtype), list(t.shape[1:])] for name, t in zip(names, args, strict=True)],
+    }
+    configs = {"aot_inductor.metadata": {SIGNATURE: json.dumps(signature)}}
     with torch.no_grad(), unchecked():
         program = torch.export.export(_Flat(fabric, inputs, False), args, dynamic_shapes=shapes, strict=True)
-        out = torch._inductor.aoti_compile_and_package(program, package_path=str(path))
+        out = torch._inductor.aoti_compile_and_package(program, package_path=str(path), inductor_configs=configs)
     return Path(out)
 
 
-def load_exported(path):
-    """The callable of an ``export``ed package: ``(q, qd, *flat inputs) -> (qdd, ok)``."""
-    return torch._inductor.aoti_load_package(str(path))
+SIGNATURE = "torchfabrics.signature"  # the package metadata key of an export's signature (JSON)
+
+
+def _input_name(names, path: str) -> str:
+    """``[i].field`` of the flattened input list as ``name.field`` (``fabric.inputs[i]``)."""
+    index, _, rest = path[1:].partition("]")
+    return names[int(index)] + rest
+
+
+class ExportedFabric:
+    """An ``export``ed package, every call checked against its recorded signature: ``(q, qd, *flat inputs) ->
+    (qdd (B, n), ok (B,) bool)``. ``names``: the tensors it takes, in order."""
+
+    def __init__(self, path):
+        self.path = Path(path)
+        self.package = torch._inductor.aoti_load_package(str(path))
+        meta = self.package.get_metadata().get(SIGNATURE)
+        if meta is None:
+            raise ValueError(f"{path} has no torchfabrics signature (export it with torchfabrics.compiled.export)")
+        signature = json.loads(meta)
+        self.batch: int | None = signature["batch"]
+        self.names = [name for name, _, _ in signature["tensors"]]
+        self._dtypes = [getattr(torch, dtype.removeprefix("torch.")) for _, dtype, _ in signature["tensors"]]
+        self._shapes = [tuple(shape) for _, _, shape in signature["tensors"]]
+
+    def __call__(self, *args: Tensor) -> tuple[Tensor, Tensor]:
+        if len(args) != len(self.names):
+            raise TypeError(f"the package takes {len(self.names)} tensors ({', '.join(self.names)}); got {len(args)}")
+        q = args[0]
+        B = q.shape[0] if isinstance(q, Tensor) and q.ndim >= 1 else "B"
+        for name, dtype, shape, t in zip(self.names, self._dtypes, self._shapes, args, strict=True):
+            want = f"({B}, {', '.join(map(str, shape))})" if shape else f"({B},)"
+            if not isinstance(t, Tensor):
+                raise TypeError(f"{name} must be a torch.Tensor of shape {want}; got {type(t).__name__}")
+            if t.dtype != dtype:
+                raise TypeError(f"{name} must have dtype {dtype} (the exported one); got {t.dtype}")
+            if tuple(t.shape) != (B, *shape):
+                raise ValueError(f"{name} must have shape {want}; got {tuple(t.shape)}")
+        if self.batch is not None and B != self.batch:
+            raise ValueError(f"q must have batch {self.batch} (exported with dynamic_batch=False); got {B}")
+        if B == 0:
+            return q.new_zeros(q.shape), torch.zeros(0, dtype=torch.bool, device=q.device)
+        if B == 1 and self.batch is None:  # the dynamic graph takes B >= 2: the row twice
+            qdd, ok = self.package(*(torch.cat([t, t]) for t in args))
+            return qdd[:1], ok[:1]
+        return self.package(*(t.contiguous() for t in args))
+
+
+def load_exported(path) -> ExportedFabric:
+    """An ``export``ed package, checked: ``(q, qd, *flat inputs) -> (qdd, ok)`` (``ExportedFabric``)."""
+    return ExportedFabric(path)

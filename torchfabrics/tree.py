@@ -25,7 +25,7 @@ from collections.abc import Callable
 import torch
 from torch import Tensor
 
-__all__ = ["advance", "broadcast", "cat", "flatten", "map_tensors", "moving", "put", "take", "unflatten"]
+__all__ = ["advance", "broadcast", "cat", "flatten", "map_tensors", "moving", "paths", "put", "take", "unflatten"]
 
 
 def _is_dataclass(value) -> bool:
@@ -104,6 +104,20 @@ def flatten(tree) -> tuple[list[Tensor], tuple]:
 
     spec = walk(tree)
     return leaves, _hashable(spec)
+
+
+def paths(tree, name: str = "") -> list[str]:
+    """The names of ``tree``'s tensor leaves in ``flatten`` order: ``name.field`` for dataclass fields,
+    ``name[i]`` for sequence entries, ``name[key]`` for dict entries."""
+    if isinstance(tree, Tensor):
+        return [name]
+    if _is_dataclass(tree):
+        return [p for f in dataclasses.fields(tree) for p in paths(getattr(tree, f.name), f"{name}.{f.name}")]
+    if isinstance(tree, tuple | list):
+        return [p for i, v in enumerate(tree) for p in paths(v, f"{name}[{i}]")]
+    if isinstance(tree, dict):
+        return [p for k, v in tree.items() for p in paths(v, f"{name}[{k!r}]")]
+    return []
 
 
 def _hashable(spec: tuple) -> tuple:
