@@ -253,7 +253,8 @@ def test_bad_arguments_raise(ur5):
 def test_odd_link_names_round_trip_through_the_yaml():
     """Link names that YAML would read as numbers, booleans or mappings are written quoted."""
     names = ["0", "a: b", "true"]
-    joint = "<joint name='j{}' type='revolute'><parent link='{}'/><child link='{}'/><axis xyz='0 0 1'/></joint>"
+    joint = "<joint name='j{}' type='revolute'><parent link='{}'/><child link='{}'/><axis xyz='0 0 1'/>"
+    joint += "<limit lower='-1' upper='1'/></joint>"
     text = "<robot name='r'>" + "".join(f'<link name="{n}"/>' for n in names)
     text += joint.format(1, *names[:2]) + joint.format(2, *names[1:]) + "</robot>"
     chain = chain_from_urdf(text, end_link="true")

@@ -176,6 +176,7 @@ def test_missing_meshes_are_an_error_only_when_the_geometry_is_used(tmp_path):
 
 JOINT = "<joint name='j1' type='revolute'><parent link='a'/><child link='b'/>{}</joint>"
 LINKS = "<link name='a'/><link name='b'/>"
+LIMIT = "<limit lower='-1' upper='1'/>"
 
 
 @pytest.mark.parametrize(
@@ -185,6 +186,8 @@ LINKS = "<link name='a'/><link name='b'/>"
         (LINKS + JOINT.format("<axis xyz='0 1'/>"), r"<joint name='j1'> <axis>: xyz='0 1' is not 3"),
         (LINKS + JOINT.format("<limit lower='1' upper='-1'/>"), r"<joint name='j1'> <limit>: lower 1.0 > upper"),
         (LINKS + JOINT.format("<limit lower='x' upper='1'/>"), r"<joint name='j1'> <limit>: lower='x'"),
+        (LINKS + JOINT.format(""), r"<joint name='j1'>: a revolute joint needs a <limit> \(the URDF spec"),
+        (LINKS + JOINT.format("<limit lower='1' upper='1'/>"), r"<joint name='j1'> <limit>: lower 1.0 == upper"),
         (LINKS + JOINT.format("<mimic joint='j0' multiplier='two'/>"), r"<joint name='j1'> <mimic>: multiplier"),
         (LINKS + "<joint name='j1' type='ball'/>", r"<joint name='j1'>: type 'ball' is not one of"),
         (LINKS + "<joint name='j1' type='fixed'><parent link='a'/></joint>", r"<joint name='j1'>: no <child link"),
@@ -210,7 +213,7 @@ def test_malformed_geometry_is_an_error_only_when_used(tmp_path):
     path.write_text(
         "<robot name='r'><link name='a'><collision><geometry><box/></geometry></collision></link>"
         "<link name='b'><visual><geometry><sphere radius='1'/><box size='1 1 1'/></geometry></visual></link>"
-        + JOINT.format("<axis xyz='0 0 1'/>") + "</robot>"
+        + JOINT.format("<axis xyz='0 0 1'/>" + LIMIT) + "</robot>"
     )  # fmt: skip
     robot = load_urdf(path)
     with pytest.raises(ValueError, match=r"<link name='a'> <collision> #1 <box>: no size attribute"):
@@ -223,7 +226,7 @@ def test_malformed_geometry_is_an_error_only_when_used(tmp_path):
 def test_a_link_behind_a_floating_joint_off_the_chain(tmp_path):
     """Off the chain a floating joint is no error; only when its link's geometry is sampled, naming the joint."""
     path = tmp_path / "floating.urdf"
-    body = LINKS + JOINT.format("<axis xyz='0 0 1'/>") + "<link name='c'>{}</link>"
+    body = LINKS + JOINT.format("<axis xyz='0 0 1'/>" + LIMIT) + "<link name='c'>{}</link>"
     body += "<joint name='jf' type='floating'><parent link='b'/><child link='c'/></joint>"
     path.write_text(f"<robot name='r'>{body.format('')}</robot>")
     assert load_urdf(path, end_link="b").geometry == {}
@@ -232,3 +235,47 @@ def test_a_link_behind_a_floating_joint_off_the_chain(tmp_path):
     robot = load_urdf(path, end_link="b")
     with pytest.raises(ValueError, match=r"<joint name='jf'>: the links behind a floating joint cannot be placed"):
         surface_samples(robot, 10)
+
+
+TETRA = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n"
+
+
+@pytest.mark.parametrize(
+    "obj, scale, match",
+    [
+        (TETRA.replace("v 0 0 1", "v nan 0 1"), "1 1 1", r"nan.obj: vertex 3 is not finite \(\[nan, 0.0, 1.0\]"),
+        ("v 0 0 0\nv 1 0 0\nv 2 0 0\nf 1 2 3\n", "1 1 1", r"degenerate.obj has no triangle of positive area"),
+        (TETRA, "0 0 0", r"flat.obj: scale must be finite and non-zero; got \[0.0, 0.0, 0.0\]"),
+        (TETRA, "1 0 1", r"flat.obj: scale must be finite and non-zero"),
+    ],
+    ids=["nan", "degenerate", "scale-0", "scale-flat"],
+)
+def test_bad_meshes_raise_naming_the_file_and_element(tmp_path, obj, scale, match):
+    name = match.split(".obj")[0].split(":")[0].split()[-1].strip("\\")
+    (tmp_path / f"{name}.obj").write_text(obj)
+    link = f"<link name='b'><collision><geometry><mesh filename='{name}.obj' scale='{scale}'/></geometry></collision>"
+    path = tmp_path / "r.urdf"
+    path.write_text("<robot name='r'><link name='a'/>" + link + "</link>" + JOINT.format(LIMIT) + "</robot>")
+    robot = load_urdf(path)  # the kinematics load; the geometry raises when used
+    with pytest.raises(ValueError, match=match) as error:
+        surface_samples(robot, 10)
+    assert str(path) in str(error.value) and "<link name='b'> <collision> #1 <mesh>" in str(error.value)
+
+
+def test_a_200_joint_chain_loads_and_its_kinematics_match_pytorch_kinematics(tmp_path):
+    """pytorch-kinematics copies a chain's frames recursively (a bare RecursionError at 200 joints before)."""
+    n = 200
+    links = "".join(f"<link name='l{i}'/>" for i in range(n + 1))
+    joints = "".join(
+        f"<joint name='j{i}' type='revolute'><parent link='l{i}'/><child link='l{i + 1}'/><origin xyz='0.01 0 0'/>"
+        f"<axis xyz='0 0 1'/>{LIMIT}</joint>"
+        for i in range(n)
+    )
+    path = tmp_path / "deep.urdf"
+    path.write_text(f"<robot name='deep'>{links}{joints}</robot>")
+    robot = load_urdf(path)
+    q = torch.full((2, n), 0.01, dtype=torch.float64)
+    want = robot.pk_chain.to(dtype=torch.float64).forward_kinematics(q).get_matrix()[:, :3, 3]
+    got = robot.chain.link_transforms(q, ["l200"])[:, 0, :3, 3]
+    torch.testing.assert_close(got, want, rtol=0, atol=1e-6)  # pk rounds origins to float32
+    assert 1.5 < float(want[0].norm()) < 2.0  # 200 links of 1 cm, slightly curled

@@ -118,16 +118,37 @@ def read_mesh(path: Path, scale=(1.0, 1.0, 1.0), where: str = "") -> Mesh:
             raise ImportError(f"{where}: reading {path.name} needs trimesh: pip install 'torchfabrics[mesh]'") from None
         vertices, faces = spheres.read_obj(path)
     else:
-        try:
-            mesh = trimesh.load(path, force="mesh")
+        try:  # unprocessed first: processing would drop non-finite vertices silently
+            mesh = trimesh.load(path, force="mesh", process=False)
         except Exception as err:  # trimesh raises many types, and a missing dependency of a format among them
             raise ValueError(f"{where}: trimesh cannot read {path}: {type(err).__name__}: {err}") from err
+        checked_mesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64), scale,
+                     f"{where}: the mesh {path}")  # fmt: skip
+        mesh.process()
         mesh.fix_normals()
         vertices, faces = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
-    if len(faces) == 0:
-        raise ValueError(f"{where}: the mesh {path} has no triangles")
+    return checked_mesh(vertices, faces, scale, f"{where}: the mesh {path}")
+
+
+def checked_mesh(vertices: np.ndarray, faces: np.ndarray, scale, name: str) -> Mesh:
+    """A ``Mesh`` of ``vertices`` (V, 3) and ``faces`` (F, 3) scaled by ``scale``: ValueError naming ``name`` for
+    non-finite vertices or scale, a zero scale, face indices out of range, or no triangle of positive area
+    (degenerate triangles are dropped)."""
     scale = np.asarray(scale, dtype=np.float64)
-    return Mesh(vertices * scale, faces if np.prod(scale) > 0 else faces[:, ::-1])
+    if not np.isfinite(scale).all() or (scale == 0).any():
+        raise ValueError(f"{name}: scale must be finite and non-zero; got {scale.tolist()}")
+    bad = np.flatnonzero(~np.isfinite(vertices).all(-1))
+    if len(bad):
+        raise ValueError(f"{name}: vertex {bad[0]} is not finite ({vertices[bad[0]].tolist()}; {len(bad)} such)")
+    if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
+        raise ValueError(f"{name}: face indices must lie in [0, {len(vertices)}); got [{faces.min()}, {faces.max()}]")
+    vertices = vertices * scale
+    tri = vertices[faces]
+    area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=-1)
+    faces = faces[area > 0]  # degenerate triangles carry no surface
+    if len(faces) == 0:
+        raise ValueError(f"{name} has no triangle of positive area")
+    return Mesh(vertices, faces if np.prod(scale) > 0 else faces[:, ::-1])
 
 
 def shape_of(geometry: Geometry):

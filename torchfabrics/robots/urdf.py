@@ -9,6 +9,10 @@ placed by ``link_geometry``).
 
 from __future__ import annotations
 
+import math
+import sys
+from contextlib import contextmanager
+
 import pytorch_kinematics as pk
 import torch
 
@@ -53,6 +57,21 @@ def chain_path(urdf: Description, end_link: str | None, root_link: str | None) -
                 f"{joint.where}: it mimics joint {joint.mimic[0]!r}; mimic joints between root_link and end_link are "
                 "not supported (choose an end_link before it)"
             )
+    if len(path) > MAX_CHAIN:
+        raise ValueError(
+            f"{urdf.source}: the chain from {root_link!r} to {end_link!r} has {len(path)} joints; at most "
+            f"{MAX_CHAIN} are supported"
+        )
+    for joint in path:
+        if joint.type in ("revolute", "prismatic") and math.isinf(joint.lower):
+            raise ValueError(
+                f"malformed URDF {joint.where}: a {joint.type} joint needs a <limit> (the URDF spec; an "
+                "unlimited revolute joint is type continuous)"
+            )
+        if joint.type in ("revolute", "prismatic") and not joint.lower < joint.upper:
+            raise ValueError(
+                f"{joint.where} <limit>: lower {joint.lower} == upper: the joint cannot move (make it type fixed)"
+            )
     if not any(joint.type in _MOVABLE for joint in path):
         raise ValueError(f"{urdf.source}: the chain from {root_link!r} to {end_link!r} has no movable joint")
     return path[::-1]
@@ -91,6 +110,20 @@ def chain_from_urdf(text: str, end_link: str | None = None, root_link: str | Non
     return chain_of(chain_path(parse_urdf(text), end_link, root_link))
 
 
+MAX_CHAIN = 1000  # joints on a loaded chain: deeper ones are refused (pytorch-kinematics recurses per frame)
+
+
+@contextmanager
+def _recursion_for(joints: int):
+    """Python's recursion limit raised for the duration, enough for a chain of ``joints`` joints."""
+    before = sys.getrecursionlimit()
+    sys.setrecursionlimit(max(before, 40 * joints + 1000))
+    try:
+        yield
+    finally:
+        sys.setrecursionlimit(before)
+
+
 def load_urdf(
     path,
     end_link: str | None = None,
@@ -111,7 +144,8 @@ def load_urdf(
     joints = chain_path(urdf, end_link, root_link)
     chain = chain_of(joints)
     end_link = chain.link_names[-1]
-    serial = pk.build_serial_chain_from_urdf(kinematic_xml(urdf.name, joints), end_link, chain.link_names[0])
+    with _recursion_for(len(joints)):  # pytorch-kinematics deep-copies the chain's frames recursively
+        serial = pk.build_serial_chain_from_urdf(kinematic_xml(urdf.name, joints), end_link, chain.link_names[0])
     if spheres is not None and not isinstance(spheres, CollisionSpheres):
         spheres = load_spheres(spheres, chain)
     geometry = link_geometry(urdf, chain, joints)

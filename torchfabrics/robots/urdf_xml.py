@@ -54,7 +54,8 @@ class Link:
 @dataclass(frozen=True)
 class Joint:
     """A joint: ``xyz``/``rpy`` of its origin, unit ``axis`` (3,) (URDF default: x), limits (+-inf where the URDF
-    has no ``<limit>`` or the joint is continuous) and ``mimic``: (joint name, multiplier, offset) or None."""
+    has no ``<limit>``, which a loaded chain refuses for revolute and prismatic joints, or the joint is continuous)
+    and ``mimic``: (joint name, multiplier, offset) or None."""
 
     name: str
     type: str
