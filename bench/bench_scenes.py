@@ -17,7 +17,7 @@ float64 for the behaviour).
    trajectory following (near weight m_hi = 10, gain k = 10).
 5. The guarantee harness on every env scene (``SCENES``) of PandaReach-v0 and Reach-v0.
 
-    python -m bench.bench_scenes [--cases 1000] [--batch 1024] [--no-compile]
+    python -m bench.bench_scenes [--cases 1000] [--batch 1024] [--no-compile] [--sections cost activation ...]
 """
 
 from __future__ import annotations
@@ -277,18 +277,26 @@ def harness_scenes(envs: int = 256, steps: int = 400) -> None:
             print("| " + " | ".join(map(str, cells)) + " |", flush=True)
 
 
+SECTIONS = ["cost", "activation", "moving", "goal", "harness"]
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--cases", type=int, default=1000)
     parser.add_argument("--batch", type=int, default=1024)
     parser.add_argument("--no-compile", action="store_true")
+    parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=SECTIONS, help="which tables (all)")
     args = parser.parse_args()
     torch.set_num_threads(1)
-    cost(args.batch, not args.no_compile)
-    activation_choice()
-    moving_obstacles(args.cases)
-    moving_goal()
-    harness_scenes()
+    run = {
+        "cost": lambda: cost(args.batch, not args.no_compile),
+        "activation": activation_choice,
+        "moving": lambda: moving_obstacles(args.cases),
+        "goal": moving_goal,
+        "harness": harness_scenes,
+    }
+    for name in args.sections:
+        run[name]()
 
 
 if __name__ == "__main__":

@@ -119,7 +119,8 @@ class FabricEnv(gym.Env):
         if a.shape != (self.task.action_dim,):
             raise ValueError(f"action must have shape ({self.task.action_dim},); got {tuple(a.shape)}")
         self._state, obs, reward, terminated, info = self.task.step(self._state, a[None])
-        return obs[0].cpu().numpy(), float(reward[0]), bool(terminated[0]), False, _numpy_info(info, 0)
+        truncated = bool(info["frozen"][0]) and not bool(terminated[0])  # a frozen step ends the episode
+        return obs[0].cpu().numpy(), float(reward[0]), bool(terminated[0]), truncated, _numpy_info(info, 0)
 
     def render(self):
         if self.render_mode is None:
@@ -218,7 +219,7 @@ class FabricVectorEnv(VectorEnv):
         # the step / episode counters are those before the call
         state, obs, reward, terminated, info = self._step(self._state, a)
         steps, episodes = self._steps + 1, self._episodes
-        truncated = (steps >= self.max_episode_steps) & ~terminated
+        truncated = ((steps >= self.max_episode_steps) | info["frozen"]) & ~terminated  # a frozen step ends it too
         done = terminated | truncated
         infos = _numpy_info(info)
         if bool(done.any()):

@@ -491,6 +491,7 @@ class FabricTask:
             "substeps": t.substeps,
             "rejected": t.rejected,
             "stalled": t.stalled,
+            "frozen": t.stalled & (t.substeps == 0),  # held at rest all step: the episode ends (truncated)
         }
 
     def check_action(self, action: Tensor, batch: int) -> tuple[Tensor, Tensor]:

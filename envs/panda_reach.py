@@ -256,7 +256,8 @@ class PandaReachEnv(FabricEnv):
     avoided; ``joint_limit_violation``; both only in acceleration mode), or ``struck`` (a moving sphere reached the
     robot where it could not get away: the safe step reported it overrun, or the sphere approached faster than the
     arm's speed limit there, 1.5 rad/s x the point's distance from the base, or the arm was pinned at a joint
-    limit; ``envs.core``). Truncation: 100 steps (5 s).
+    limit; ``envs.core``). Truncation: 100 steps (5 s), or a frozen step
+    (see ``PointMassEnv``).
 
     One step is 1 safe semi-implicit Euler step of dt = 0.05 s (see ``PointMassEnv``; any integrator and dt <= 0.1 s
     keep the guarantee). ``info`` as ``PointMassEnv`` (with ``struck``); ``min_clearance`` is the smallest signed

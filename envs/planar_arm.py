@@ -254,7 +254,7 @@ class PlanarArmEnv(FabricEnv):
 
     Termination: success (end effector within 0.1 m of the goal for 5 consecutive steps) or a violation (a link
     in a circle or below the floor, or a joint limit crossed; only in acceleration mode). Truncation: 150
-    steps (15 s).
+    steps (15 s), or a frozen step (see ``PointMassEnv``).
 
     One step is 4 safe semi-implicit Euler substeps of dt = 0.025 s (see ``PointMassEnv``; any integrator and
     dt <= 0.1 s keep the guarantee). ``info`` as ``PointMassEnv``; ``min_clearance`` is the true link

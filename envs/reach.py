@@ -290,8 +290,8 @@ class ReachEnv(FabricEnv):
 
     Termination: success (TCP within 0.05 m of the goal for 5 consecutive steps), a violation (a link sphere
     inside an obstacle, a self-collision pair touching, a joint limit crossed; only in acceleration mode) or
-    ``struck`` (see ``PandaReachEnv``). Truncation: 100 steps (5 s). One step: 1 safe semi-implicit Euler step of
-    dt = 0.05 s; ``info`` as ``PandaReachEnv``'s.
+    ``struck`` (see ``PandaReachEnv``). Truncation: 100 steps (5 s) or a frozen step. One step: 1 safe semi-implicit
+    Euler step of dt = 0.05 s; ``info`` as ``PandaReachEnv``'s.
 
     ## Arguments
 

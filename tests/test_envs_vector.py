@@ -7,6 +7,7 @@ import pytest
 import torch
 
 import torchfabrics.envs as tfe
+import torchfabrics.integrate as tfi
 
 IDS = sorted(tfe.ENVS)
 
@@ -91,3 +92,27 @@ def test_a_colliding_draw_is_drawn_again_and_autoreset_never_wedges(monkeypatch)
     monkeypatch.setattr(task, "sample", lambda u: (original(u)[0] + 100.0, original(u)[1]))
     with pytest.raises(ValueError, match=r"after 16 draws \(the scene sampler leaves no free start\)"):
         vec.reset(seed=4)
+
+
+@pytest.mark.parametrize("offset", [1e-4, 1e-6])
+def test_a_start_next_to_a_limit_moves_away_and_a_stall_ends_the_episode(offset):
+    """PointMass-v0 at rest ``offset`` from its lower x limit: the default safe step gets it away (it froze there with
+    16 halvings: every step stalled, 0 substeps); a safe step allowed one proposal freezes, and that step truncates."""
+    env = gym.make("torchfabrics/PointMass-v0", dtype=torch.float64)
+    task = env.unwrapped.task
+    q = (task.lower + task.upper) / 2
+    q[0] = task.lower[0] + offset
+    env.reset(seed=0, options={"q": q.tolist()})
+    for _ in range(5):  # the first steps may stall after many substeps (getting away): never frozen, never ended
+        *_, terminated, truncated, info = env.step(np.zeros(2))
+        assert info["substeps"] > 0 and not info["frozen"] and not truncated
+    assert float(task.limit_margin(env.unwrapped.state.q)) > 0.01 and not info["stalled"]
+    task.safety = tfi.Safety(max_halvings=1, max_proposals=1)
+    env.reset(seed=0, options={"q": q.tolist()})
+    *_, terminated, truncated, info = env.step(np.zeros(2))
+    assert info["frozen"] and info["stalled"] and truncated and not terminated
+    vec = gym.make_vec("torchfabrics/PointMass-v0", num_envs=2, dtype=torch.float64)
+    vec.unwrapped.task.safety = tfi.Safety(max_halvings=1, max_proposals=1)
+    vec.reset(seed=0, options={"q": q.tolist()})
+    *_, terminated, truncated, info = vec.step(np.zeros((2, 2)))
+    assert info["frozen"].all() and truncated.all() and not terminated.any()

@@ -124,7 +124,8 @@ class Safety:
     energy_rate: allowed relative rise of He + psi per second of a step (the integrator's error), >= 0.
     speed_cap: with moving inputs (whose work may raise the energy), a step may not take |qd| above the larger of the
         start's and ``speed_cap`` times the fabric's speed-control target, > 0 (no cap without speed control).
-    max_halvings: a row whose step would fall below dt / 2**max_halvings stalls, in [1, 52] (a float64 mantissa).
+    max_halvings: a row whose step would fall below dt / 2**max_halvings stalls, in [1, 52] (a float64 mantissa);
+        the default 40 lets a row at rest 1e-6 from a barrier (its stiff time scale ~ x^2) get away instead of stall.
     max_proposals: a row that has made this many proposals within one step stalls, in [1, 4096] (the bound on a
         step's work per row).
     """
@@ -132,7 +133,7 @@ class Safety:
     fraction: float = 0.5
     energy_rate: float = 0.01
     speed_cap: float = 10.0
-    max_halvings: int = 16
+    max_halvings: int = 40
     max_proposals: int = 256
 
     def __post_init__(self) -> None:

@@ -61,9 +61,9 @@ class NextStepVectorEnv(VectorEnv):
         if self._state is None:
             raise RuntimeError("call reset() before step()")
         a = as_actions(actions, self.task.device)
-        state, obs, reward, terminated, _ = self.task.step(self._state, a)
+        state, obs, reward, terminated, info = self.task.step(self._state, a)
         steps = self._steps + 1
-        truncated = (steps >= self.max_episode_steps) & ~terminated
+        truncated = ((steps >= self.max_episode_steps) | info["frozen"]) & ~terminated  # as the native env
         if bool(self._ended.any()):
             index = torch.nonzero(self._ended).flatten()
             self._episodes = self._episodes.index_put((index,), self._episodes[index] + 1)
