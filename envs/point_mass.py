@@ -194,7 +194,8 @@ class PointMassEnv(FabricEnv):
 
     One step is 2 safe semi-implicit Euler substeps of dt = 0.05 s (``torchfabrics.integrate.safe_step``: rows near
     a boundary split theirs, ``info["substeps"]`` counts the integration steps, ``info["stalled"]`` flags a row held
-    at rest, ``info["frozen"]`` one held before any accepted substep). Any integrator and dt <= 0.1 s keep the guarantee (tested).
+    at rest, ``info["frozen"]`` one held before any accepted substep). Any integrator and dt <= 0.1 s keep the
+    guarantee (tested).
 
     ``info``: ``q``, ``qd``, ``success``, ``collision``, ``joint_limit_violation``, ``struck`` (a moving obstacle
     reached it where it could not get away; never in this env's static scenes, ``envs.core``), ``min_clearance``
