@@ -20,10 +20,10 @@ demo: install
 	$(BIN)/python -m torchfabrics.train demo
 
 test: install
-	$(BIN)/python -m pytest -q
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile
 
 test-fast: install
-	$(BIN)/python -m pytest -q -m "not slow and not learning"
+	$(BIN)/python -m pytest -q -n 2 --dist loadfile -m "not slow and not learning"
 
 bench: install
 	$(BIN)/python -m bench.run_all

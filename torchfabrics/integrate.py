@@ -356,7 +356,8 @@ def step(
     """One integration step of qdd = accel(q, qd, **inputs); returns (q, qd) at t + dt, each (B, n).
 
     ``method``: "euler" (explicit), "semi_implicit" (symplectic Euler) or "rk4". A ``Fabric`` takes the safe step
-    (module docstring: every barrier distance stays positive, energy does not rise, any dt); ``return_report=True``
+    (module docstring: every barrier distance stays positive, He + psi rises at most by the stated tolerance and the
+    energy of barriers switched on within the step, any dt); ``return_report=True``
     also returns its ``StepReport``. Other callables take the plain step (a non-finite result raises ValueError).
     """
     q, qd = check_state(q, qd)
