@@ -261,3 +261,20 @@ def test_odd_link_names_round_trip_through_the_yaml():
     per_link = {name: (torch.zeros(1, 3), torch.full((1,), 0.1)) for name in names}
     loaded = load_spheres(yaml.safe_load(spheres.spheres_yaml(per_link, [("true", "0")])), chain)
     assert loaded.links == tuple(names) and loaded.pairs.tolist() == [[2, 0]]
+
+
+def test_the_local_search_is_bounded_on_large_links():
+    """Many spheres (a large or flat link): pair and triple moves try each sphere with its NEAR nearest only
+    (O(S NEAR^2) groups, not O(S^2) or O(S^3)), and a cover of more than EXCHANGE_LIMIT spheres is kept as it is."""
+    g = torch.Generator().manual_seed(0)
+    S = 3 * spheres.ALL_PAIRS
+    centers = torch.rand(S, 3, generator=g, dtype=torch.float64)
+    chosen = list(range(S))
+    pairs, triples = spheres._groups(chosen, 2, centers), spheres._groups(chosen, 3, centers)
+    assert len(pairs) <= S * spheres.NEAR and len(triples) <= S * math.comb(spheres.NEAR, 2)
+    assert all(len(set(p)) == 2 for p in pairs) and all(len(set(t)) == 3 for t in triples)
+    few = list(range(spheres.ALL_PAIRS))
+    assert len(list(spheres._groups(few, 2, centers))) == math.comb(spheres.ALL_PAIRS, 2)  # exhaustive while few
+    many = list(range(spheres.EXCHANGE_LIMIT + 1))
+    cover = torch.eye(len(many), dtype=torch.bool)  # sphere i covers sample i only: nothing to exchange, untried
+    assert spheres._exchange(cover, many, torch.rand(len(many), 3, generator=g, dtype=torch.float64)) == many

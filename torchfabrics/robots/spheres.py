@@ -19,7 +19,11 @@ The fit (``fit_spheres``), for samples p_i with outward unit normals n_i:
    is covered (each sample's own candidate covers it, so this ends); then a local search drops a redundant
    sphere or exchanges two spheres for one, or three for two (a sphere and two of its 6 nearest, any three on a
    link of up to 7), while any such move exists (on the Panda's links this reaches 32 spheres where greedy alone
-   takes 42 and the exact set cover of the same candidates 30).
+   takes 42 and the exact set cover of the same candidates 30). Its time is bounded whatever the link's size or
+   flatness: pairs are any two on a link of up to 40 spheres (``ALL_PAIRS``), else a sphere and one of its 6
+   nearest, and a greedy cover of more than 200 spheres (``EXCHANGE_LIMIT``) is kept as it is (a 1 m cube or a
+   1 m x 1 m plate at the default 2,000 samples and 3 cm margin: 130 spheres in 10-16 s, where the all-pairs
+   search took minutes).
 4. Tighten: assign each sample to the chosen sphere it lies deepest in and shrink every radius to its farthest
    assigned sample, until nothing changes (radii never grow).
 
@@ -148,21 +152,28 @@ def _exchange(cover: Tensor, chosen: list[int], centers: Tensor, top: int = 400)
     or three by two, that cover what the rest leaves uncovered, until no such move is left (three-for-two tries
     triples of a chosen candidate and two of its ``NEAR`` nearest, all triples when there are few, and searches
     the ``top`` candidates that cover the most of it)."""
+    if len(chosen) > EXCHANGE_LIMIT:  # the greedy cover stands: the fit's time stays bounded however large the link
+        return chosen
     while (better := _move(cover, chosen, centers, top)) is not None:
         chosen = better
     return chosen
 
 
 NEAR = 6  # three-for-two moves: a chosen sphere with two of its 6 nearest chosen ones
+EXCHANGE_LIMIT = 200  # greedy covers of more spheres are kept as they are (no local search)
+ALL_PAIRS = 40  # two-for-one moves try every pair up to this many spheres, beyond it each with its NEAR nearest
 
 
 def _groups(chosen: list[int], size: int, centers: Tensor):
-    if size < 3 or len(chosen) <= NEAR + 1:
+    """The groups of ``size`` chosen candidates a move tries: all of them while few, else each chosen candidate with
+    (one or two of) its ``NEAR`` nearest, so that a move costs O(S NEAR^2 N) however large the link (its time
+    bounded)."""
+    if size == 1 or len(chosen) <= (ALL_PAIRS if size == 2 else NEAR + 1):
         return itertools.combinations(chosen, size)
     d = torch.cdist(centers[chosen], centers[chosen]).fill_diagonal_(math.inf)
     near = d.argsort(-1)[:, :NEAR].tolist()
-    triples = {tuple(sorted((a, b, c))) for a in range(len(chosen)) for b, c in itertools.combinations(near[a], 2)}
-    return [tuple(chosen[i] for i in triple) for triple in sorted(triples)]
+    groups = {tuple(sorted((a, *r))) for a in range(len(chosen)) for r in itertools.combinations(near[a], size - 1)}
+    return [tuple(chosen[i] for i in group) for group in sorted(groups)]
 
 
 def _move(cover: Tensor, chosen: list[int], centers: Tensor, top: int) -> list[int] | None:
