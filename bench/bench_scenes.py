@@ -258,7 +258,8 @@ SCENES = {  # the env scene options the harness runs (PandaReach-v0 and Reach-v0
 def harness_scenes(envs: int = 256, steps: int = 400) -> None:
     """The guarantee harness (``envs.harness.stress``: uniform, bang-bang and adversarial actions, autoreset) on
     each scene of PandaReach-v0 and Reach-v0 (the UR5-like arm): violations of the true geometry (link spheres, which
-    cover the links, against the exact shapes; with a point cloud the fabric sees only the points), struck steps
+    cover the links, against the exact shapes; with a point cloud the fabric sees only the points: a 16th of the
+    steps, its env step costs about 20 times more), struck steps
     (moving spheres it could not escape), fabric raises, the smallest clearance and the largest joint speed."""
     from torchfabrics.envs import PandaReachVectorEnv, ReachVectorEnv
     from torchfabrics.envs.harness import stress
@@ -270,8 +271,9 @@ def harness_scenes(envs: int = 256, steps: int = 400) -> None:
     for name, env_class in (("PandaReach-v0", PandaReachVectorEnv), ("Reach-v0 (UR5-like)", ReachVectorEnv)):
         for scene, options in SCENES.items():
             start = time.perf_counter()
-            env = env_class(num_envs=envs, **options)
-            r = stress(env, mixed(envs, seed=1), steps, seed=3)
+            n, t = (envs // 4, steps // 4) if "point_cloud" in options else (envs, steps)  # a cloud costs ~20x
+            env = env_class(num_envs=n, **options)
+            r = stress(env, mixed(n, seed=1), t, seed=3)
             cells = [name, scene, f"{r.steps:,}", f"{r.violations} / {r.raises}", r.struck,
                      f"{1e3 * r.min_clearance:.1f}", f"{r.max_speed:.1f}", f"{time.perf_counter() - start:.0f}"]
             print("| " + " | ".join(map(str, cells)) + " |", flush=True)
