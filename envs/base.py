@@ -61,7 +61,6 @@ def check_seed(seed: object, name: str = "seed", count: int = 1) -> int:
     return seed
 
 
-
 def as_actions(action, device) -> torch.Tensor:
     """Gymnasium actions (array-like of real numbers) as a float64 tensor: the task checks and clips them in float64
     before its own dtype (1e39 is an action beyond the box, not inf); complex or boolean actions raise TypeError."""
@@ -69,6 +68,7 @@ def as_actions(action, device) -> torch.Tensor:
     if array.dtype.kind not in "fiu":
         raise TypeError(f"action must hold real numbers; got dtype {array.dtype}")
     return torch.as_tensor(array.astype(np.float64), device=device)
+
 
 class FabricEnv(gym.Env):
     """A single fabric environment; subclasses set ``task_class`` (and the docstring)."""

@@ -41,7 +41,19 @@ def read_agent(config: RunConfig, path: Path, env=None) -> BaseAlgorithm:
         raise FileNotFoundError(f"no agent file {path}")
     own = env is None
     env = make_sb3_env(config.env, config.num_envs, **config.env_kwargs) if own else env
-    model = make_model(config.algo, env, config.hyperparams, config.policy_kwargs, config.seed)
+    try:
+        model = make_model(config.algo, env, config.hyperparams, config.policy_kwargs, config.seed)
+        _read_tensors(model, path, config.algo)
+    finally:
+        if own:
+            env.close()
+    if own:
+        model.env = None
+    return model
+
+
+def _read_tensors(model: BaseAlgorithm, path: Path, algo: str) -> None:
+    """``model``'s parameters, optimizer states, tensors and step counts from the ``model.zip`` at ``path``."""
     try:
         with zipfile.ZipFile(path) as archive:
             data = json.loads(archive.read("data").decode())
@@ -51,16 +63,12 @@ def read_agent(config: RunConfig, path: Path, env=None) -> BaseAlgorithm:
             getattr(model, name).data.copy_(value.data)
     except (KeyError, ValueError, RuntimeError, AttributeError, zipfile.BadZipFile, UnicodeDecodeError) as error:
         kind = f"{type(error).__name__}: {error}"
-        raise ValueError(f"{path} is not a {config.algo} agent of this config: {kind}") from None
+        raise ValueError(f"{path} is not a {algo} agent of this config: {kind}") from None
     for name in ("num_timesteps", "_n_updates"):
         value = data.get(name, 0) if isinstance(data, dict) else None
         if isinstance(value, bool) or not isinstance(value, int) or value < 0:
             raise ValueError(f"{path}: data.{name} must be an integer >= 0; got {value!r}")
         setattr(model, name, value)
-    if own:
-        env.close()
-        model.env = None
-    return model
 
 
 def write_replay_buffer(model: OffPolicyAlgorithm, path: Path) -> None:
