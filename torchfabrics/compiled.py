@@ -48,11 +48,6 @@ __all__ = ["CompiledFabric", "ExportedFabric", "compile", "export", "load_export
 _LOG = logging.getLogger(__name__)
 
 
-def _flatten(fabric: Fabric, inputs: dict) -> list[Tensor]:
-    """The inputs as a flat list of tensors, in ``fabric.inputs`` order (``_leaves``)."""
-    return _leaves(fabric, inputs)[0]
-
-
 def _masked(value):
     """An input with each obstacle set's missing mask given as all True."""
     if isinstance(value, tuple | list):
@@ -175,14 +170,14 @@ def export(fabric: Fabric, path, q: Tensor, qd: Tensor, dynamic_batch: bool = Tr
     check_inputs(inputs, set(fabric.inputs), "export")
     inputs = broadcast_inputs(inputs, q.shape[0])
     fabric(q, qd, **inputs)  # checks the example and fills the lazy caches
-    flat = _flatten(fabric, inputs)
+    masked = [_masked(inputs[name]) for name in fabric.inputs]
+    flat = tree.flatten(masked)[0]  # as _leaves
     args = (q, qd, *flat)
     shapes = None
     if dynamic_batch:
         batch = torch.export.Dim("batch", min=2)
         shapes = ({0: batch}, {0: batch}, tuple({0: batch} for _ in flat))  # q, qd and the *flat varargs
-    names = ["q", "qd", *tree.paths([_masked(inputs[name]) for name in fabric.inputs])]
-    names[2:] = [_input_name(fabric.inputs, p) for p in names[2:]]
+    names = ["q", "qd", *(_input_name(fabric.inputs, p) for p in tree.paths(masked))]
     signature = {
         "batch": None if dynamic_batch else q.shape[0],
         "tensors": [[name, str(t.dtype), list(t.shape[1:])] for name, t in zip(names, args, strict=True)],

@@ -122,18 +122,16 @@ def read_mesh(path: Path, scale=(1.0, 1.0, 1.0), where: str = "") -> Mesh:
             mesh = trimesh.load(path, force="mesh", process=False)
         except Exception as err:  # trimesh raises many types, and a missing dependency of a format among them
             raise ValueError(f"{where}: trimesh cannot read {path}: {type(err).__name__}: {err}") from err
-        checked_mesh(np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64), scale,
-                     f"{where}: the mesh {path}")  # fmt: skip
+        _check_mesh_data(np.asarray(mesh.vertices), np.asarray(mesh.faces), scale, f"{where}: the mesh {path}")
         mesh.process()
         mesh.fix_normals()
         vertices, faces = np.asarray(mesh.vertices, dtype=np.float64), np.asarray(mesh.faces, dtype=np.int64)
     return checked_mesh(vertices, faces, scale, f"{where}: the mesh {path}")
 
 
-def checked_mesh(vertices: np.ndarray, faces: np.ndarray, scale, name: str) -> Mesh:
-    """A ``Mesh`` of ``vertices`` (V, 3) and ``faces`` (F, 3) scaled by ``scale``: ValueError naming ``name`` for
-    non-finite vertices or scale, a zero scale, face indices out of range, or no triangle of positive area
-    (degenerate triangles are dropped)."""
+def _check_mesh_data(vertices: np.ndarray, faces: np.ndarray, scale, name: str) -> np.ndarray:
+    """``scale`` as a float64 array, after ValueErrors naming ``name`` for a non-finite or zero scale, non-finite
+    vertices (V, 3) or face indices (F, 3) out of range."""
     scale = np.asarray(scale, dtype=np.float64)
     if not np.isfinite(scale).all() or (scale == 0).any():
         raise ValueError(f"{name}: scale must be finite and non-zero; got {scale.tolist()}")
@@ -142,6 +140,14 @@ def checked_mesh(vertices: np.ndarray, faces: np.ndarray, scale, name: str) -> M
         raise ValueError(f"{name}: vertex {bad[0]} is not finite ({vertices[bad[0]].tolist()}; {len(bad)} such)")
     if len(faces) and (faces.min() < 0 or faces.max() >= len(vertices)):
         raise ValueError(f"{name}: face indices must lie in [0, {len(vertices)}); got [{faces.min()}, {faces.max()}]")
+    return scale
+
+
+def checked_mesh(vertices: np.ndarray, faces: np.ndarray, scale, name: str) -> Mesh:
+    """A ``Mesh`` of ``vertices`` (V, 3) and ``faces`` (F, 3) scaled by ``scale``: ValueError naming ``name`` for
+    non-finite vertices or scale, a zero scale, face indices out of range, or no triangle of positive area
+    (degenerate triangles are dropped)."""
+    scale = _check_mesh_data(vertices, faces, scale, name)
     vertices = vertices * scale
     tri = vertices[faces]
     area = np.linalg.norm(np.cross(tri[:, 1] - tri[:, 0], tri[:, 2] - tri[:, 0]), axis=-1)

@@ -57,12 +57,6 @@ def chain_path(urdf: Description, end_link: str | None, root_link: str | None) -
                 f"{joint.where}: it mimics joint {joint.mimic[0]!r}; mimic joints between root_link and end_link are "
                 "not supported (choose an end_link before it)"
             )
-    if len(path) > MAX_CHAIN:
-        raise ValueError(
-            f"{urdf.source}: the chain from {root_link!r} to {end_link!r} has {len(path)} joints; at most "
-            f"{MAX_CHAIN} are supported"
-        )
-    for joint in path:
         if joint.type in ("revolute", "prismatic") and math.isinf(joint.lower):
             raise ValueError(
                 f"malformed URDF {joint.where}: a {joint.type} joint needs a <limit> (the URDF spec; an "
@@ -72,6 +66,11 @@ def chain_path(urdf: Description, end_link: str | None, root_link: str | None) -
             raise ValueError(
                 f"{joint.where} <limit>: lower {joint.lower} == upper: the joint cannot move (make it type fixed)"
             )
+    if len(path) > MAX_CHAIN:
+        raise ValueError(
+            f"{urdf.source}: the chain from {root_link!r} to {end_link!r} has {len(path)} joints; at most "
+            f"{MAX_CHAIN} are supported"
+        )
     if not any(joint.type in _MOVABLE for joint in path):
         raise ValueError(f"{urdf.source}: the chain from {root_link!r} to {end_link!r} has no movable joint")
     return path[::-1]
