@@ -918,8 +918,10 @@ class EveryPair(SelfCollisionDistance):
     """The dense self-collision rows (all pairs) with the activation distance's switch."""
 
     def _rows(self, ctx):
-        lin = self._dense(ctx)
-        return DistanceRows(lin, (1 / self.scale.to(lin.x)).expand_as(lin.x))
+        Z, Jy = self.layout(ctx)
+        scale = self.scale.to(Z)
+        lin = self.evaluate(ctx, Z, Jy, self.pairs[:, 0], self.pairs[:, 1], scale)
+        return DistanceRows(lin, (1 / scale).expand_as(lin.x))
 
 
 PANDA_ACTIVATION = 0.3

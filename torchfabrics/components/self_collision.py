@@ -18,9 +18,10 @@ class SelfCollisionDistance(DistanceMap):
     and ``pairs`` (C, 2) index them. x > 0 while the spheres are apart; raises if a pair touches (x <= 0).
     Analytic J and Jdot qd through the points map.
 
-    ``activation`` (m): only the pairs whose surfaces are within it are evaluated (per state, as many as the most
-    crowded row needs; all of them when compiling), the switched barrier being exactly zero beyond it
-    (``BarrierLeaf``); the report keeps every pair (x, xd of all C pairs: a few operations each).
+    ``activation`` (m): only the pairs whose surfaces are within it in some batch entry are evaluated (all of them
+    when compiling), each as whole (B,) rows gathered once; the switched barrier is exactly zero beyond it
+    (``BarrierLeaf``), so the far rows of a taken pair add nothing. The report keeps every pair (x, xd of all C
+    pairs: a few operations each).
     """
 
     def __init__(self, points: TaskMap, radii, pairs, dim: int = 3, activation: float | None = None):
@@ -51,85 +52,68 @@ class SelfCollisionDistance(DistanceMap):
     def rows(self, ctx: Context) -> DistanceRows:
         return ctx.shared(self, lambda: self._rows(ctx), "rows")
 
-    def _rows(self, ctx: Context) -> DistanceRows:
-        if self.activation is None or torch.compiler.is_compiling():  # compiled: every pair, the switch zeroes far ones
-            lin = self._dense(ctx)
-            return DistanceRows(lin, (1 / self.scale.to(lin.x)).expand_as(lin.x))
-        return self._near(ctx)
-
-    def _near(self, ctx: Context) -> DistanceRows:
-        """The rows of the pairs within the activation distance (``activation``), and every pair's report."""
-        y, yd, Jydqd, Jy = ctx(self.points)
-        B, n, d = y.shape[0], ctx.q.shape[-1], self.dim
+    def layout(self, ctx: Context) -> tuple[Tensor, object]:
+        """The sphere centers' positions, velocities and Jdot qd as Z (3, d, S, B) (component-major and batch-last,
+        so that pairs are gathered as whole rows of B and every op runs over contiguous (C, B) slabs) and their
+        Jacobian."""
+        y, yd, Jydqd, Jy = ctx(self.points)  # (B, dS) each and the points' Jacobian
+        B, d = y.shape[0], self.dim
         if y.shape[-1] != d * self.S:
             raise ValueError(f"points gave {y.shape[-1]} coordinates; expected dim * S = {d * self.S}")
-        i, j = self.pairs[:, 0], self.pairs[:, 1]
-        scale = self.scale.to(y)[:, None]  # (C, 1)
-        Z = torch.stack([y, yd]).view(2, B, self.S, d).permute(0, 3, 2, 1).contiguous()  # (2, d, S, B)
-        diff, vel = Z.index_select(2, i) - Z.index_select(2, j)  # (d, C, B) each
+        return torch.stack([y, yd, Jydqd]).view(3, B, self.S, d).permute(0, 3, 2, 1).contiguous(), Jy
+
+    def _rows(self, ctx: Context) -> DistanceRows:
+        Z, Jy = self.layout(ctx)
+        B, i, j, scale = Z.shape[-1], self.pairs[:, 0], self.pairs[:, 1], self.scale.to(Z)
+        if self.activation is None or torch.compiler.is_compiling():  # compiled: every pair, the switch zeroes far ones
+            lin = self.evaluate(ctx, Z, Jy, i, j, scale)
+            return DistanceRows(lin, (1 / scale).expand_as(lin.x))
+        # screening: every pair's x and xd (the report), then the rows of the pairs near in some batch entry
+        diff, vel = Z[:2].index_select(2, i) - Z[:2].index_select(2, j)  # (d, C, B) each
         rho = torch.sqrt((diff * diff).sum(0))  # (C, B)
-        x_all = rho * scale - 1
-        if data_checks() and not bool((x_all > 0).all()):
-            bad = torch.nonzero((x_all <= 0).any(0)).flatten()[:8].tolist()
-            raise ValueError(f"self-collision: a sphere pair touches or overlaps at batch entries {bad}")
-        xd_all = (diff * vel).sum(0) / rho * scale  # (C, B)
-        gap = (x_all / scale).T  # (B, C) m
-        near = gap < self.activation
-        C = int(near.sum(-1).max()) if near.numel() else 0
-        pick = torch.topk(-gap, C, dim=-1).indices  # (B, C'): each row's nearest pairs
-        live = near.gather(1, pick)  # (B, C')
-        Yp = torch.stack([y, yd, Jydqd]).view(3, B, self.S, d)  # (3, B, S, d)
-        a, b = i[pick], j[pick]  # (B, C') sphere indices
-        take = lambda k: Yp.gather(2, k[None, :, :, None].expand(3, B, C, d)).permute(0, 3, 1, 2)  # noqa: E731 (3,d,B,C')
-        (ya, va, ca), (yb, vb, cb) = take(a), take(b)
-        dif, dv, dc = ya - yb, va - vb, ca - cb  # (d, B, C')
-        sc = self.scale.to(y)[pick]  # (B, C')
-        r = torch.sqrt((dif * dif).sum(0))
-        x = torch.where(live, r * sc - 1, 2 * self.activation * sc)  # beyond the activation distance where not live
-        u = dif * (live * sc / r)  # (d, B, C')
-        uv = (u * dv).sum(0)
-        Jdqd = torch.where(live, ((dv * dv).sum(0) * sc * sc - uv * uv) / (r * sc) + (u * dc).sum(0), 0.0)
-        if hasattr(self.points, "projected"):
-            J = self.points.projected(ctx, ya, u, a, b)  # (B, C', n)
-        else:
-            Jd = Jy.dense().view(B, self.S, d, n)
-            rows = lambda k: Jd.gather(1, k[..., None, None].expand(B, C, d, n))  # noqa: E731
-            dJ = rows(a) - rows(b)
-            J = torch.einsum("dbc,bcdn->bcn", u, dJ)
-        lin = Linearization(x, uv, Jdqd, DenseJacobian(J))
+        x_all = rho * scale[:, None] - 1
+        self._check_apart(x_all)
+        xd_all = (diff * vel).sum(0) / rho * scale[:, None]  # (C, B)
+        near = (x_all / scale[:, None] < self.activation).any(-1)  # (C,)
+        taken = None if bool(near.all()) else torch.nonzero(near).flatten()  # (C',)
+        if taken is not None:
+            i, j, scale = i[taken], j[taken], scale[taken]
+        lin = self.evaluate(ctx, Z, Jy, i, j, scale)
 
         def report(energies: Tensor) -> tuple[Tensor, Tensor, Tensor]:
-            return x_all.T, xd_all.T, torch.zeros_like(gap).scatter_add(1, pick, energies)
+            if taken is not None:  # the pairs not taken are beyond the activation distance in every row: energy 0
+                energies = energies.new_zeros(B, self.pairs.shape[0]).index_copy(1, taken, energies)
+            return x_all.T, xd_all.T, energies
 
-        return DistanceRows(lin, 1 / sc, report)
+        return DistanceRows(lin, (1 / scale).expand_as(lin.x), report)
 
-    def _dense(self, ctx: Context) -> Linearization:
-        y, yd, Jydqd, Jy = ctx(self.points)  # (B, dS) each and the points' Jacobian
-        B, n, d = y.shape[0], ctx.q.shape[-1], self.dim
-        if y.shape[-1] != d * self.S:
-            raise ValueError(f"points gave {y.shape[-1]} coordinates; expected dim * S = {d * self.S}")
-        i, j = self.pairs[:, 0], self.pairs[:, 1]
-        # (3 kinds, d, S, B): positions, velocities, Jdot qd, component-major and batch-last, so that the pairs
-        # are gathered as whole rows of B and every op runs over contiguous (C, B) slabs
-        Z = torch.stack([y, yd, Jydqd]).view(3, B, self.S, d).permute(0, 3, 2, 1).contiguous()
-        Zi = Z.index_select(2, i)  # (3, d, C, B)
-        diff, vel, curv = Zi - Z.index_select(2, j)  # (d, C, B) each
-        rho = torch.sqrt((diff * diff).sum(0))  # (C, B)
-        scale = self.scale.to(y)[:, None]  # (C, 1)
+    def evaluate(self, ctx: Context, Z: Tensor, Jy, i: Tensor, j: Tensor, scale: Tensor) -> Linearization:
+        """The rows (B, C') of the pairs (i, j) (C',) with ``scale`` (C',) = 1 / (r_i + r_j), from ``layout``'s Z
+        and Jacobian."""
+        B, n, d = Z.shape[-1], ctx.q.shape[-1], self.dim
+        Zi = Z.index_select(2, i)  # (3, d, C', B)
+        diff, vel, curv = Zi - Z.index_select(2, j)  # (d, C', B) each
+        rho = torch.sqrt((diff * diff).sum(0))  # (C', B)
+        scale = scale[:, None]  # (C', 1)
         x = rho * scale - 1
+        self._check_apart(x)
+        u = diff * (scale / rho)  # (d, C', B): the unit directions over r_i + r_j, the rows of J in point space
+        if hasattr(self.points, "projected"):  # chain points: u^T (J_i - J_j) without gathering J per pair
+            J = self.points.projected(ctx, Zi[0].mT, u.mT, i, j)  # (B, C', n)
+        else:
+            Jy = Jy.dense().view(B, self.S, d, n)
+            dJ = Jy.index_select(1, i) - Jy.index_select(1, j)  # (B, C', d, n)
+            J = torch.einsum("dcb,bcdn->bcn", u, dJ)
+        uv = (u * vel).sum(0)  # xd (C', B)
+        Jdqd = ((vel * vel).sum(0) * scale * scale - uv * uv) / (rho * scale) + (u * curv).sum(0)
+        return Linearization(x.T.contiguous(), uv.T.contiguous(), Jdqd.T.contiguous(), DenseJacobian(J))
+
+    @staticmethod
+    def _check_apart(x: Tensor) -> None:
+        """Raise if a pair touches or overlaps (x (C, B) <= 0)."""
         if data_checks() and not bool((x > 0).all()):
             bad = torch.nonzero((x <= 0).any(0)).flatten()[:8].tolist()
             raise ValueError(f"self-collision: a sphere pair touches or overlaps at batch entries {bad}")
-        u = diff * (scale / rho)  # (d, C, B): the unit directions over r_i + r_j, the rows of J in point space
-        if hasattr(self.points, "projected"):  # chain points: u^T (J_i - J_j) without gathering J per pair
-            J = self.points.projected(ctx, Zi[0].mT, u.mT, i, j)  # (B, C, n)
-        else:
-            Jy = Jy.dense().view(B, self.S, d, n)
-            dJ = Jy.index_select(1, i) - Jy.index_select(1, j)  # (B, C, d, n)
-            J = torch.einsum("dcb,bcdn->bcn", u, dJ)
-        uv = (u * vel).sum(0)  # xd (C, B)
-        Jdqd = ((vel * vel).sum(0) * scale * scale - uv * uv) / (rho * scale) + (u * curv).sum(0)
-        return Linearization(x.T.contiguous(), uv.T.contiguous(), Jdqd.T.contiguous(), DenseJacobian(J))
 
 
 def _pairs(pairs) -> torch.Tensor:
