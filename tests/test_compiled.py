@@ -55,6 +55,11 @@ def close(a, b, dtype):
 def test_compiled_point_mass_equals_eager_at_every_batch_size_with_two_graphs(dtype):
     fabric = point_mass_fabric().to(dtype)
     compiled = tf.compile(fabric)
+    q, qd, inputs = point_mass_case(1, dtype)
+    seconds = compiled.warmup(q, qd, **inputs)
+    assert compiled.compiles == 1 and compiled.compile_seconds == [seconds] and seconds > 0  # batch 1 compiled now
+    assert compiled.warmup(q, qd, **inputs) == 0.0  # and only once
+    assert compiled.compile_seconds == [seconds]  # so the first B = 1 call in the loop below compiles nothing
     for B in (1, 1, 5, 64, 7, 1, 0):
         q, qd, inputs = point_mass_case(B, dtype)
         want = fabric(q, qd, **inputs)
@@ -105,7 +110,7 @@ def test_a_failed_edge_check_raises_the_eager_error():
     assert compiled.fallbacks == 4  # the four value errors, each raised by the eager call (names: before the graph)
 
 
-def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path):
+def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path, capsys):
     robot = load_panda()
     fabric = panda_fabric(robot, PandaFabric()).float()
     g = torch.Generator().manual_seed(0)
@@ -117,6 +122,12 @@ def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path):
         "obstacles": Spheres(centers, torch.full((3, 2), 0.08)),
     }
     path = export(fabric, tmp_path / "panda.pt2", q, qd, **inputs)
+    stages = [line.split(": ", 1)[1] for line in capsys.readouterr().err.splitlines() if line.startswith("export ")]
+    assert [s.split(" (at ")[0] for s in stages] == [
+        "1/2 tracing the fabric (torch.export)",
+        "2/2 compiling the package (AOTInductor, C++)",
+        "done",
+    ]  # the progress lines, each with its time
     data = tmp_path / "data.pt"
     torch.save({"q": q, "qd": qd, "centers": centers.contiguous(), "goal": inputs["goal"].contiguous()}, data)
     script = (  # the checked loader: each bad call's error message, B = 1 and B = 0 from the dynamic package

@@ -11,9 +11,10 @@ checked before, as eagerly.
 Graphs: one for batch 1 (torch specialises sizes 0 and 1) and one with a dynamic batch for every B >= 2, per kind of
 call (grad mode, device, each input's dtype and trailing shape); ``compiled.compiles`` counts them
 (``compiled.compile_seconds`` their compile times, also logged at INFO level; ``compiled.fallbacks`` the calls
-whose edge check failed and that ran eagerly). Each has its own torch.compile cache entry, so its guards are
-skipped after the first compiled call. Inductor's caches (on by default, in the system temp folder) make a second
-process compile faster (bench/bench_compile.py).
+whose edge check failed and that ran eagerly). A graph compiles on the second call of its kind (the first runs
+eagerly); ``warmup(q, qd, **inputs)`` compiles it at once, before a control loop's first tick. Each graph has its
+own torch.compile cache entry, so its guards are skipped after the first compiled call. Inductor's caches (on by
+default, in the system temp folder) make a second process compile faster (bench/bench_compile.py).
 
 ``export(fabric, path, q, qd, **inputs)`` writes an AOTInductor package (``.pt2``) that a control loop loads with
 ``load_exported(path)`` and calls without Python fabric code or recompiling: ``(q, qd, *inputs) -> (qdd, ok)``, the
@@ -30,6 +31,7 @@ from __future__ import annotations
 import dataclasses
 import json
 import logging
+import sys
 import time
 import types
 from pathlib import Path
@@ -119,17 +121,7 @@ class CompiledFabric:
             check_inputs(inputs, self._names, "CompiledFabric")
             leaves, spec = _leaves(self.fabric, broadcast_inputs(inputs, q.shape[0]))
             args = [t.contiguous() for t in (q, qd, *leaves)]
-        # everything a graph depends on besides the batch size: each key has its own graph and torch.compile cache
-        # (one entry), so its guards need not run (skip_guard_eval_unsafe below)
-        key = (
-            bool(return_info),
-            torch.is_grad_enabled(),
-            q.shape[0] == 1,
-            q.device,
-            spec,
-            *((t.dtype, t.shape[1:], t.requires_grad) for t in args),
-        )
-        graph = self._graphs.get(key)
+        graph = self._graphs.get(key := _key(return_info, spec, args))
         if graph is None:  # the first call of a kind runs eagerly (all checks; it fills lazy caches), then compiles
             result = self.fabric(q, qd, return_info=return_info, **inputs)
             run = types.FunctionType(_run.__code__.replace(), _run.__globals__, _run.__name__)  # its own cache
@@ -157,15 +149,45 @@ class CompiledFabric:
             return out[0]
         return out[0], FabricInfo(*out[2:])
 
+    def warmup(self, q: Tensor, qd: Tensor, return_info: bool = False, **inputs) -> float:
+        """Compile now the graph that calls like this one use (same batch kind: 1 or >= 2, dtypes, devices, shapes
+        beyond the batch, grad mode, ``return_info``), so that no later call pays for it: a control loop calls it
+        once before its first tick. Returns the compile time in seconds (0.0: already compiled, or B = 0, which
+        runs eagerly). Raises what the eager call raises on an invalid example."""
+        before = len(self.compile_seconds)
+        with unchecked():
+            args = [t.contiguous() for t in check_state(q, qd)]
+            check_inputs(inputs, self._names, "CompiledFabric.warmup")
+            leaves, spec = _leaves(self.fabric, broadcast_inputs(inputs, args[0].shape[0]))
+        graph = self._graphs.get(_key(return_info, spec, [*args, *leaves]))
+        if args[0].shape[0] == 0 or (graph is not None and graph[2]):
+            return 0.0
+        for _ in range(1 if graph is not None else 2):  # the first call of a kind runs eagerly, the next compiles
+            self(q, qd, return_info=return_info, **inputs)
+        return self.compile_seconds[-1] if len(self.compile_seconds) > before else 0.0
+
+
+def _key(return_info: bool, spec, args: list[Tensor]) -> tuple:
+    """Everything a graph depends on besides the batch size: each key has its own graph and torch.compile cache (one
+    entry), so its guards need not run (``skip_guard_eval_unsafe``)."""
+    q = args[0]
+    kinds = tuple((t.dtype, t.shape[1:], t.requires_grad) for t in args)
+    return (bool(return_info), torch.is_grad_enabled(), q.shape[0] == 1, q.device, spec, *kinds)
+
 
 def compile(fabric: Fabric, **options) -> CompiledFabric:  # noqa: A001  (torchfabrics.compile, as torch.compile)
     """``fabric`` as a ``CompiledFabric``; ``options`` go to ``torch.compile`` (e.g. ``mode="max-autotune"``)."""
     return CompiledFabric(fabric, **options)
 
 
-def export(fabric: Fabric, path, q: Tensor, qd: Tensor, dynamic_batch: bool = True, **inputs) -> Path:
+def export(
+    fabric: Fabric, path, q: Tensor, qd: Tensor, dynamic_batch: bool = True, progress: bool = True, **inputs
+) -> Path:
     """Write ``fabric`` as an AOTInductor package at ``path`` (``.pt2``) for states like q, qd (B, n) and the inputs
-    (their shapes beyond the batch are fixed; ``dynamic_batch``: any B >= 2, else exactly this B). Returns the path."""
+    (their shapes beyond the batch are fixed; ``dynamic_batch``: any B >= 2, else exactly this B). Returns the path.
+    ``progress``: one line per stage on stderr (tracing, then the C++ compilation, which takes minutes for an arm's
+    fabric), each with its time (also logged at INFO level)."""
+    report = _Stages(progress, f"export {type(fabric).__name__} to {path}")
     q, qd = check_state(q, qd)
     check_inputs(inputs, set(fabric.inputs), "export")
     inputs = broadcast_inputs(inputs, q.shape[0])
@@ -184,9 +206,25 @@ def export(fabric: Fabric, path, q: Tensor, qd: Tensor, dynamic_batch: bool = Tr
     }
     configs = {"aot_inductor.metadata": {SIGNATURE: json.dumps(signature)}}
     with torch.no_grad(), unchecked():
+        report("1/2 tracing the fabric (torch.export)")
         program = torch.export.export(_Flat(fabric, inputs, False), args, dynamic_shapes=shapes, strict=True)
+        report("2/2 compiling the package (AOTInductor, C++)")
         out = torch._inductor.aoti_compile_and_package(program, package_path=str(path), inductor_configs=configs)
+    report("done")
     return Path(out)
+
+
+class _Stages:
+    """``stages(message)`` reports a stage of a long task with the seconds since its start."""
+
+    def __init__(self, show: bool, task: str):
+        self.show, self.task, self.start = show, task, time.perf_counter()
+
+    def __call__(self, message: str) -> None:
+        line = f"{self.task}: {message} (at {time.perf_counter() - self.start:.1f} s)"
+        _LOG.info(line)
+        if self.show:
+            print(line, file=sys.stderr, flush=True)
 
 
 SIGNATURE = "torchfabrics.signature"  # the package metadata key of an export's signature (JSON)
