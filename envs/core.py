@@ -307,7 +307,8 @@ class FabricTask:
         if bool(bad.any()):
             rows = torch.nonzero(bad).flatten()[:8].tolist()
             tried = "" if options else f" after {REDRAWS} draws (the scene sampler leaves no free start)"
-            where = f"at batch entries {rows}{tried}"
+            one = self._invalid(q[rows[0] : rows[0] + 1], tree.take(scene, torch.tensor(rows[:1]), q.shape[0]))
+            where = f"at batch entries {rows}{tried}; entry {rows[0]}: {one}"
             raise ValueError(f"start state outside the limits or inside an obstacle/floor {where}")
         if options and {"goal", "obstacles", "centers"} & set(options):  # sampled scenes keep their goals free
             static = [s for s in self.sets(scene, "measured") if not s.moving]
@@ -318,6 +319,30 @@ class FabricTask:
         zeros = torch.zeros_like(q)
         state = State(q, zeros, scene, torch.zeros(q.shape[0], dtype=torch.int64, device=self.device))
         return state, self.observation(state)
+
+    def _invalid(self, q: Tensor, scene: Scene) -> str:
+        """What is wrong with one start (q (1, n), its scene): the joint past its limit, the obstacles the body is
+        inside (group and slot) and how deep, or the body's own contact (the floor, a self-collision pair)."""
+        parts = []
+        margins = torch.minimum(q - self.lower, self.upper - q)[0]  # (n,)
+        j = int(margins.argmin())
+        if float(margins[j]) <= 0:
+            lo, hi = float(self.lower[j]), float(self.upper[j])
+            parts.append(f"joint {j} is {float(q[0, j]):.6g}, outside its limits [{lo:.6g}, {hi:.6g}]")
+        empty = tuple(tree.rebuild(s, mask=torch.zeros_like(s.active)) for s in scene.obstacles)
+        alone = float(self.clearance(q, Scene(scene.goal, empty))[0])  # the floor and the body itself
+        if alone <= 0:
+            parts.append(f"the body is {-alone:.4g} m into the floor or into itself")
+        for i, (g, s) in enumerate(zip(self.layout, scene.obstacles, strict=True)):
+            for k in range(s.count) if g.measured else ():
+                if bool(s.active[0, k]):
+                    only = torch.zeros_like(s.active)
+                    only[0, k] = True
+                    sets = (*empty[:i], tree.rebuild(s, mask=only), *empty[i + 1 :])
+                    depth = -float(self.clearance(q, Scene(scene.goal, sets))[0])
+                    if depth >= 0 and -depth < alone:
+                        parts.append(f"the body is {depth:.4g} m inside {g.name}[{k}]")
+        return "; ".join(parts) or "its clearance or limit margin is not positive"
 
     def _colliding(self, q: Tensor, scene: Scene) -> Tensor:
         """(B,) bool: starts outside the limits or not collision free."""

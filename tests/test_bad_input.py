@@ -62,6 +62,9 @@ def test_missing_and_unknown_inputs_name_them_and_list_the_valid_ones():
         fabric()(q, qd, obstacles=inputs["obstacles"])
     with pytest.raises(ValueError, match=r"unknown input\(s\) \['gaol'\]"):
         fabric()(q, qd, gaol=inputs["goal"], **inputs)
+    message = r"unknown input\(s\) \['target'\] \(and missing \['goal'\]\); valid inputs: \['goal', 'obstacles'\]"
+    with pytest.raises(ValueError, match=message):  # a misspelt input is named, not reported as a missing one
+        fabric()(q, qd, target=inputs["goal"], obstacles=inputs["obstacles"])
     with pytest.raises(ValueError, match="Fabric.geometry: missing"):
         fabric().geometry(q, qd)
 

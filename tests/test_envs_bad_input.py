@@ -87,8 +87,13 @@ def test_bad_reset_options_raise(env_id):
         env.reset(seed=0, options={"centers": np.resize([0.0, 1.0], (1, d)), "radii": [-0.2]})
     env.reset(seed=5)
     ee = env.unwrapped.task.end_effector(env.unwrapped.state.q)[0]
-    with pytest.raises(ValueError, match="start state outside the limits or inside an obstacle"):
+    inside = r"start state outside the limits or inside an obstacle.*; entry 0: the body is 0\.2\d* m inside spheres\[0"
+    with pytest.raises(ValueError, match=inside):  # which obstacle and how deep (0.2 m plus a body radius)
         env.reset(seed=5, options={"centers": [ee.tolist()], "radii": [0.2]})
+    q = env.unwrapped.state.q[0].clone()
+    q[0] = env.unwrapped.task.upper[0] + 0.1  # joint 0 has finite limits in every env
+    with pytest.raises(ValueError, match=r"entry 0: joint 0 is [-\d.]+, outside its limits \["):
+        env.reset(seed=5, options={"q": q.tolist()})
     goal = env.unwrapped.state.scene.goal[0]
     gap = float((goal - ee).norm())
     assert gap > 0.05  # a ball of radius gap / 2 on the goal leaves the start free

@@ -115,7 +115,7 @@ def test_bad_robot_arguments_raise_naming_them():
         ({"urdf": ""}, ValueError, "urdf must name"),
         ({"end_link": "tcp"}, ValueError, "end_link"),
         ({"package_dirs": ("nofolder",)}, ValueError, "package_dirs"),
-        ({"ready": (0.0,) * 5}, ValueError, "ready must have shape"),
+        ({"ready": (0.0,) * 5}, ValueError, r"ready must hold 6 values, one per joint .*; got 5: \[0\.0, 0\.0"),
         ({"wall_position": (0.6, 0.5)}, ValueError, "wall_position"),
     ]:
         with pytest.raises(error, match=message):

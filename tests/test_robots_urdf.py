@@ -222,7 +222,13 @@ def test_load_urdf_file_and_errors(tmp_path):
     bad.write_text("<robot name='r'><link name='a'>")
     with pytest.raises(ValueError, match="malformed URDF"):
         load_urdf(bad)
-    with pytest.raises(ValueError, match="ready must have shape"):
-        load_urdf(path, end_link="tool", ready=[0.0, 0.9, 0.0, 0.0])  # j2 upper limit is 0.5
+    with pytest.raises(ValueError, match=r"ready must lie strictly inside the joint limits: joint 'j2' is 0\.9, its "
+                       r"limits \[-0\.5, 0\.5\]"):  # fmt: skip
+        load_urdf(path, end_link="tool", ready=[0.0, 0.9, 0.0, 0.0])
+    with pytest.raises(ValueError, match=r"ready must hold 4 values, one per joint \(j1, j2, j3, j4\); got 3: "
+                       r"\[0\.1, 0\.2, 0\.3\]"):  # fmt: skip
+        load_urdf(path, end_link="tool", ready=[0.1, 0.2, 0.3])
+    with pytest.raises(TypeError, match="ready must be 4 joint values"):
+        load_urdf(path, end_link="tool", ready="zero")
     with pytest.raises(ValueError, match="has no collision spheres"):
         robot.collision_points()

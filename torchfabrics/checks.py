@@ -79,14 +79,16 @@ def check_state(q: object, qd: object, n: int | None = None) -> tuple[Tensor, Te
 
 
 def check_inputs(given: dict, required: set[str], where: str) -> None:
-    """Every required per-call input is given, and nothing unknown is."""
+    """Every required per-call input is given, and nothing unknown is (a misspelt name is named as unknown, with
+    the input it leaves missing)."""
     valid = sorted(required)
     missing = [k for k in valid if k not in given]
     unknown = sorted(k for k in given if k not in required)
+    if unknown:
+        also = f" (and missing {missing})" if missing else ""
+        raise ValueError(f"{where}: unknown input(s) {unknown}{also}; valid inputs: {valid}")
     if missing:
         raise ValueError(f"{where}: missing input(s) {missing}; valid inputs: {valid}")
-    if unknown:
-        raise ValueError(f"{where}: unknown input(s) {unknown}; valid inputs: {valid}")
 
 
 def check_real(value: object, name: str) -> float:

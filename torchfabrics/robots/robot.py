@@ -99,9 +99,23 @@ class Robot:
         self.chain, self.end_link, self.spheres, self.name, self.pk_chain = chain, end_link, spheres, name, pk_chain
         self.geometry = dict(geometry or {})
         mid = torch.where(torch.isfinite(chain.lower + chain.upper), (chain.lower + chain.upper) / 2, 0.0)
-        self.ready = mid if ready is None else torch.as_tensor(ready, dtype=torch.float64).flatten()
-        if self.ready.shape != (chain.n,) or not bool(((self.ready > chain.lower) & (self.ready < chain.upper)).all()):
-            raise ValueError(f"ready must have shape ({chain.n},) and lie strictly inside [lower, upper]")
+        try:
+            self.ready = mid if ready is None else torch.as_tensor(ready, dtype=torch.float64).flatten()
+        except (TypeError, ValueError, RuntimeError):
+            raise TypeError(f"ready must be {chain.n} joint values (rad or m); got {ready!r}") from None
+        if self.ready.shape != (chain.n,):
+            names = ", ".join(chain.joint_names)
+            raise ValueError(
+                f"ready must hold {chain.n} values, one per joint ({names}); got {self.ready.numel()}: "
+                f"{[round(v, 6) for v in self.ready.tolist()]}"
+            )
+        outside = ~((self.ready > chain.lower) & (self.ready < chain.upper))
+        if bool(outside.any()):
+            j = int(torch.nonzero(outside)[0])
+            raise ValueError(
+                f"ready must lie strictly inside the joint limits: joint {chain.joint_names[j]!r} is "
+                f"{float(self.ready[j]):.6g}, its limits [{float(chain.lower[j]):.6g}, {float(chain.upper[j]):.6g}]"
+            )
 
     def with_spheres(self, spheres: CollisionSpheres) -> Robot:
         """This robot with the collision ``spheres`` (e.g. from ``fit_collision_spheres``)."""
