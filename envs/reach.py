@@ -3,7 +3,9 @@ optionally a table, a shelf, moving spheres and a depth camera's point cloud."""
 
 from __future__ import annotations
 
+from collections.abc import Mapping, Sequence
 from dataclasses import dataclass
+from os import PathLike
 from types import SimpleNamespace
 
 import torch
@@ -34,7 +36,8 @@ class ReachConfig(RobotReachConfig):
     urdf: str = "ur5_like"  # a URDF file, or the name of a shipped robot (torchfabrics.robots.SHIPPED)
     end_link: str = ""  # the TCP's link ("": the URDF's only leaf link)
     root_link: str = ""  # the base link ("": the URDF's root)
-    package_dirs: tuple[str, ...] = ()  # "NAME=FOLDER" for package:// mesh file names
+    package_dirs: tuple[tuple[str, str], ...] = ()  # package name -> folder for package:// mesh file names, given as
+    # a mapping (as ``load_urdf``'s) or "NAME=FOLDER" strings (a shell's); kept as sorted (name, folder) pairs
     spheres: str = ""  # a collision-spheres YAML ("": a shipped robot's; else fitted at the first make in a process)
     ready: tuple[float, ...] = ()  # the posture term's pose and the scenes' center (rad; (): the robot's)
     start_noise: float = 0.3  # rad: the start is ready + uniform noise in [-0.3, 0.3] per joint
@@ -61,10 +64,25 @@ class ReachConfig(RobotReachConfig):
                 raise TypeError(f"{name} must be a str; got {getattr(self, name)!r}")
         if not self.urdf:
             raise ValueError("urdf must name a URDF file or a shipped robot")
-        if any(not isinstance(item, str) or "=" not in item for item in self.package_dirs):
-            raise ValueError(f"package_dirs must hold 'NAME=FOLDER' strings; got {self.package_dirs!r}")
+        object.__setattr__(self, "package_dirs", _package_dirs(self.package_dirs))
         if self.ready:
             checks.check_numbers(self.ready, "ready")
+
+
+def _package_dirs(value) -> tuple[tuple[str, str], ...]:
+    """``package_dirs`` as sorted (name, folder) pairs, from a mapping name -> folder (str or PathLike), "NAME=FOLDER"
+    strings or such pairs."""
+    if isinstance(value, Mapping):
+        items = list(value.items())
+    elif isinstance(value, str) or not isinstance(value, Sequence):
+        items = None
+    else:
+        items = [tuple(v.split("=", 1)) if isinstance(v, str) and "=" in v else v for v in value]
+    pair = lambda v: isinstance(v, tuple | list) and len(v) == 2 and isinstance(v[0], str) and bool(v[0])  # noqa: E731
+    if items is None or not all(pair(v) and isinstance(v[1], str | PathLike) for v in items):
+        expected = "{'NAME': 'FOLDER'} or 'NAME=FOLDER' strings"
+        raise ValueError(f"package_dirs must map package names to folders ({expected}); got {value!r}")
+    return tuple(sorted((name, str(folder)) for name, folder in items))
 
 
 def chain_extent(robot: Robot) -> float:
@@ -90,7 +108,7 @@ class ReachTask(RobotReachTask):
 
     def load_robot(self) -> Robot:
         c = self.config
-        dirs = dict(item.split("=", 1) for item in c.package_dirs) or None
+        dirs = dict(c.package_dirs) or None
         names = (c.end_link, c.root_link, c.spheres)
         return load_robot(c.urdf, *(name or None for name in names), ready=c.ready or None, package_dirs=dirs)
 

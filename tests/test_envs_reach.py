@@ -16,7 +16,7 @@ from gymnasium.utils.env_checker import check_env
 from torchfabrics.envs import ReachEnv, ReachTask, ReachVectorEnv
 from torchfabrics.envs.harness import first_episode_success, stress
 from torchfabrics.envs.policies import greedy, mixed
-from torchfabrics.envs.reach import COLUMNS, chain_extent
+from torchfabrics.envs.reach import COLUMNS, ReachConfig, chain_extent
 from torchfabrics.envs.rng import episode_key
 
 IIWA = Path(__file__).parent / "data" / "iiwa_like_description" / "urdf" / "iiwa_like.urdf"
@@ -93,6 +93,24 @@ def test_a_urdf_file_makes_an_env_with_spheres_fitted_once():
     for _ in range(5):
         *_, info = vec.step(np.zeros((4, 3)))
         assert not (info["collision"] | info["joint_limit_violation"]).any()
+
+
+def test_package_dirs_is_a_mapping_as_load_urdf_takes_or_name_folder_strings():
+    """One spelling as in ``load_urdf`` (a mapping), the shell's "NAME=FOLDER" strings too: the same config, and a
+    wrong folder is refused when the env is made (the shipped 65-sphere fit: nothing is fitted here)."""
+    pytest.importorskip("trimesh")
+    folder = IIWA.parent.parent
+    robot = {"urdf": str(IIWA), "end_link": "tool", "spheres": str(folder / "spheres_65.yaml")}
+    by_map = ReachConfig(**robot, package_dirs={"iiwa_like_description": folder})
+    assert by_map == ReachConfig(**robot, package_dirs=(f"iiwa_like_description={folder}",))
+    assert by_map.package_dirs == (("iiwa_like_description", str(folder)),)
+    env = ReachEnv(**robot, package_dirs={"iiwa_like_description": folder})
+    assert len(env.task.robot.sphere_radii) == 65
+    with pytest.raises(FileNotFoundError, match=r"package_dirs\['iiwa_like_description'\]: no folder"):
+        ReachEnv(**robot, package_dirs={"iiwa_like_description": folder / "nowhere"})
+    for bad in ({"": folder}, ("nofolder",), "a=b", {"a": 1}):
+        with pytest.raises(ValueError, match="package_dirs must map package names to folders"):
+            ReachConfig(package_dirs=bad)
 
 
 def test_continuous_joints_observe_as_wrapped_angles():
