@@ -1032,6 +1032,32 @@ def test_culled_equals_dense_and_far_obstacles_change_nothing(panda):
 
 
 # ---------------------------------------------------------------------------------------------------------------------
+# an optional input: no obstacles
+
+
+def test_obstacles_may_be_left_out_and_then_there_are_none(panda):
+    """A reaching fabric called without ``obstacles`` is the one given none (``()``, bit for bit), equals it with an
+    empty set and the fabric built without the obstacle leaf (1e-12), and steps and rolls out; ``goal`` stays
+    required (it has no default)."""
+    robot, fabric = panda
+    g = gen(77)
+    q = robot.ready + 0.2 * torch.randn(3, 7, generator=g, dtype=D)
+    qd = 0.3 * torch.randn(3, 7, generator=g, dtype=D)
+    goal = torch.tensor([[0.4, 0.2, 0.4]], dtype=D).expand(3, 3)
+    assert dict(fabric.defaults) == {"obstacles": ()} and fabric.inputs == ("goal", "obstacles")
+    without = fabric(q, qd, goal=goal)
+    assert torch.equal(without, fabric(q, qd, goal=goal, obstacles=()))
+    empty = Spheres(torch.zeros(3, 0, 3, dtype=D), torch.zeros(3, 0, dtype=D))
+    bare = reaching_fabric(robot, obstacles=False).double()
+    for other in (fabric(q, qd, goal=goal, obstacles=empty), bare(q, qd, goal=goal)):
+        assert relative(without, other) <= 1e-12
+    qs, _ = tf.rollout(fabric, q, qd, 0.05, 3, goal=goal)
+    torch.testing.assert_close(qs, tf.rollout(bare, q, qd, 0.05, 3, goal=goal)[0], rtol=0, atol=1e-10)
+    with pytest.raises(ValueError, match=r"missing input\(s\) \['goal'\]"):
+        fabric(q, qd)
+
+
+# ---------------------------------------------------------------------------------------------------------------------
 # fixed points: a robot mounted on a table
 
 

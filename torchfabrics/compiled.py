@@ -116,6 +116,7 @@ class CompiledFabric:
         """qdd (B, n) (and a ``FabricInfo`` with ``return_info``), as ``fabric(q, qd, **inputs)``."""
         if isinstance(q, Tensor) and q.ndim == 2 and q.shape[0] == 0:  # no graph for an empty batch: eager's
             return self.fabric(q, qd, return_info=return_info, **inputs)
+        inputs = self.fabric.with_defaults(inputs)
         with unchecked():  # shapes, dtypes and names here; the values in the graph's ok flag
             q, qd = check_state(q, qd)
             check_inputs(inputs, self._names, "CompiledFabric")
@@ -154,7 +155,7 @@ class CompiledFabric:
         beyond the batch, grad mode, ``return_info``), so that no later call pays for it: a control loop calls it
         once before its first tick. Returns the compile time in seconds (0.0: already compiled, or B = 0, which
         runs eagerly). Raises what the eager call raises on an invalid example."""
-        before = len(self.compile_seconds)
+        before, inputs = len(self.compile_seconds), self.fabric.with_defaults(inputs)
         with unchecked():
             args = [t.contiguous() for t in check_state(q, qd)]
             check_inputs(inputs, self._names, "CompiledFabric.warmup")
@@ -189,6 +190,7 @@ def export(
     fabric), each with its time (also logged at INFO level)."""
     report = _Stages(progress, f"export {type(fabric).__name__} to {path}")
     q, qd = check_state(q, qd)
+    inputs = fabric.with_defaults(inputs)
     check_inputs(inputs, set(fabric.inputs), "export")
     inputs = broadcast_inputs(inputs, q.shape[0])
     fabric(q, qd, **inputs)  # checks the example and fills the lazy caches

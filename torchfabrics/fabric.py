@@ -34,6 +34,7 @@ from __future__ import annotations
 
 import warnings
 from dataclasses import dataclass
+from types import MappingProxyType
 from typing import NamedTuple
 
 import torch
@@ -221,7 +222,8 @@ class Fabric(nn.Module):
     """A geometric fabric on an n-dimensional configuration space.
 
     ``fabric(q, qd, **inputs) -> qdd`` (B, n); ``return_info=True`` also returns a ``FabricInfo``.
-    Per-call inputs (goals, obstacles, ...) are keyword arguments; ``fabric.inputs`` lists them.
+    Per-call inputs (goals, obstacles, ...) are keyword arguments; ``fabric.inputs`` lists them and
+    ``fabric.defaults`` holds those a call may leave out, with the value they take (``obstacles``: ``()``, none).
 
     Args:
         leaves: behaviours (``Leaf``); together their metrics must be positive definite (add a base
@@ -256,6 +258,16 @@ class Fabric(nn.Module):
         names.append(() if damping is None else damping.inputs)
         self.inputs = tuple(sorted({k for ks in names for k in ks}))
         self._input_set = frozenset(self.inputs)
+        # inputs a call may leave out (e.g. obstacles: none), unless a term that takes it has no default
+        maps = [leaf.map for leaf in leaves] + [term.map for term in forcing]
+        given = {k: v for m in maps for k, v in m.defaults.items()}
+        needed = {k for m in maps for k in m.inputs if k not in m.defaults}
+        needed |= set(() if damping is None else damping.inputs) | {t.gain_input for t in forcing} - {None}
+        self.defaults = MappingProxyType({k: v for k, v in given.items() if k not in needed})
+
+    def with_defaults(self, inputs: dict) -> dict:
+        """``inputs`` with the ``defaults`` of those left out."""
+        return inputs if self.defaults.keys() <= inputs.keys() else {**self.defaults, **inputs}
 
     def forward(self, q: Tensor, qd: Tensor, return_info: bool = False, **inputs):
         """qdd (B, n) at the states q, qd (B, n); with ``return_info`` also a ``FabricInfo``.
@@ -263,6 +275,7 @@ class Fabric(nn.Module):
         ``inputs``: the per-call inputs ``self.inputs`` by name, each with the batch B first (batch 1 is broadcast).
         """
         q, qd = check_state(q, qd)
+        inputs = self.with_defaults(inputs)
         check_inputs(inputs, self._input_set, "Fabric")
         if _THREADS["check"]:
             _warn_threads(q.shape[0])
@@ -306,6 +319,7 @@ class Fabric(nn.Module):
     def geometry(self, q: Tensor, qd: Tensor, **inputs: Tensor) -> Tensor:
         """The unenergized, unforced root geometry's acceleration -h (B, n) (Prop. 6.2)."""
         q, qd = check_state(q, qd)
+        inputs = self.with_defaults(inputs)
         check_inputs(inputs, self._input_set, "Fabric.geometry")
         M, F, *_ = self._pull(Context(q, qd, broadcast_inputs(inputs, q.shape[0])), False, False)
         return -solve(M, F[..., 0])

@@ -10,7 +10,8 @@ map instance once; maps that wrap maps ask it for their children: ``ctx(self.poi
 
 from __future__ import annotations
 
-from collections.abc import Callable
+from collections.abc import Callable, Mapping
+from types import MappingProxyType
 
 import torch
 from torch import Tensor, nn
@@ -60,8 +61,8 @@ class Context:
         return hit[1]
 
     def inputs_of(self, map: TaskMap) -> dict:
-        """The inputs ``map`` takes (``map.inputs``), by name."""
-        return {k: self.inputs[k] for k in map.inputs}
+        """The inputs ``map`` takes (``map.inputs``), by name (``map.defaults`` for those left out)."""
+        return {k: self.inputs[k] if k in self.inputs else map.defaults[k] for k in map.inputs}
 
     def at(self, q: Tensor, qd: Tensor) -> Context:
         """A context at another state with the same inputs (the outer map of a composition sees the inner x, xd)."""
@@ -77,10 +78,12 @@ class TaskMap(nn.Module):
     """A differentiable map x = phi(q): (B, n) -> (B, m).
 
     Subclasses implement ``forward`` and may set ``inputs`` (names of the per-call inputs the map takes, e.g.
-    ``("goal",)``, passed to ``forward`` as keywords); see the module docstring for ``linearize``.
+    ``("goal",)``, passed to ``forward`` as keywords) and ``defaults`` (those a call may leave out, with the value
+    they then take, e.g. ``{"obstacles": ()}``: none); see the module docstring for ``linearize``.
     """
 
     inputs: tuple[str, ...] = ()
+    defaults: Mapping[str, object] = MappingProxyType({})
 
     def forward(self, q: Tensor, **inputs) -> Tensor:
         """x (B, m) at q (B, n)."""
@@ -118,10 +121,11 @@ class Compose(TaskMap):
         super().__init__()
         self.outer, self.inner = outer, inner
         self.inputs = tuple(dict.fromkeys(outer.inputs + inner.inputs))
+        self.defaults = MappingProxyType({**outer.defaults, **inner.defaults})
 
     def forward(self, q: Tensor, **inputs) -> Tensor:
         """outer(inner(q)) (B, m)."""
-        pick = lambda m: {k: inputs[k] for k in m.inputs}  # noqa: E731
+        pick = lambda m: {k: inputs[k] if k in inputs else m.defaults[k] for k in m.inputs}  # noqa: E731
         return self.outer(self.inner(q, **pick(self.inner)), **pick(self.outer))
 
     def linearize(self, ctx: Context) -> Linearization:

@@ -52,7 +52,7 @@ class PlaneDistance(TaskMap):
             raise TypeError(f"strict must be a bool; got {strict!r}")
         self.points, self.dim, self.strict = Identity() if points is None else points, int(dim), strict
         self.offset = check_real(offset, "offset")
-        self.inputs = self.points.inputs
+        self.inputs, self.defaults = self.points.inputs, self.points.defaults
 
     def forward(self, q: Tensor, **inputs: Tensor) -> Tensor:
         """The heights h (B, P)."""

@@ -9,6 +9,8 @@ accelerations: a dynamic fabric, see ``torchfabrics.fabric``).
 
 from __future__ import annotations
 
+from types import MappingProxyType
+
 import torch
 from torch import Tensor
 
@@ -96,9 +98,10 @@ class ObstacleDistance(DistanceMap):
         self.register_buffer("members", members)
         self.register_buffer("fixed", None if fixed is None else _flags(fixed, "fixed"))
         self.inputs = tuple(dict.fromkeys(("obstacles", *self.points.inputs)))
+        self.defaults = MappingProxyType({**self.points.defaults, "obstacles": ()})  # a call without obstacles: none
 
-    def forward(self, q: Tensor, obstacles, **inputs) -> Tensor:
-        """x (B, m) at q (B, n) for the ``obstacles`` (one set or a tuple of sets)."""
+    def forward(self, q: Tensor, obstacles=(), **inputs) -> Tensor:
+        """x (B, m) at q (B, n) for the ``obstacles`` (one set or a tuple of sets; none: no row)."""
         return linearize(self, q, torch.zeros_like(q), obstacles=obstacles, **inputs).x
 
     def rows(self, ctx: Context) -> DistanceRows:

@@ -39,7 +39,7 @@ class SelfCollisionDistance(DistanceMap):
             raise ValueError(f"pairs must index two different spheres in [0, {S})")
         if getattr(points, "dim", None) not in (None, dim * S):
             raise ValueError(f"points must give dim * S = {dim * S} coordinates (S = {S} radii); got {points.dim}")
-        self.points, self.dim, self.inputs = points, int(dim), points.inputs
+        self.points, self.dim, self.inputs, self.defaults = points, int(dim), points.inputs, points.defaults
         self.register_buffer("pairs", pairs)
         self.register_buffer("scale", 1 / (radii[pairs[:, 0]] + radii[pairs[:, 1]]))  # (C,) 1 / (r_i + r_j)
         self.S = S
