@@ -150,6 +150,25 @@ def test_spheres_yaml_round_trip(ur5, tmp_path):
     assert robot.with_spheres(collision).collision_points()(robot.ready[None]).shape == (1, 3 * len(collision.links))
 
 
+def test_a_spheres_yaml_is_refused_on_another_chain_than_it_was_fitted_on(ur5, tmp_path):
+    """``spheres_text(..., robot)`` records the chain's joints; the YAML then loads on that chain and is refused on
+    one from another root whose links include every link it names (the arm's spheres on a longer chain)."""
+    robot, collision, _ = ur5
+    arm = load_urdf(UR5, end_link="tcp", root_link="shoulder_link")  # without shoulder_pan_joint
+    per_link, pairs = fit.link_spheres(collision)
+    per_link = {link: value for link, value in per_link.items() if link in arm.chain.links}  # base_link is not
+    pairs = [(a, b) for a, b in pairs if a in per_link and b in per_link]
+    text = spheres.spheres_yaml(per_link, pairs, "fitted on the arm from the shoulder", joints=arm.joint_names)
+    path = tmp_path / "arm.yaml"
+    path.write_text(text)
+    assert "chain_joints: [shoulder_lift_joint, elbow_joint," in text
+    assert set(load_urdf(UR5, end_link="tcp", root_link="shoulder_link", spheres=path).spheres.links) == set(per_link)
+    with pytest.raises(ValueError, match=r"spheres: fitted on the chain of joints \['shoulder_lift_joint'.*but this "
+                       r"robot's chain has \['shoulder_pan_joint'"):  # fmt: skip
+        load_urdf(UR5, end_link="tcp", spheres=path)
+    assert "chain_joints: [shoulder_pan_joint," in fit.spheres_text(collision, "", robot)
+
+
 def test_the_command_line_writes_a_loadable_yaml(tmp_path, capsys):
     out = tmp_path / "spheres.yaml"
     fit_cli([str(UR5), "--end-link", "tcp", "--samples", "300", "--out", str(out)])

@@ -114,10 +114,12 @@ def link_spheres(collision: CollisionSpheres) -> tuple[dict, list]:
     return per_link, list(pairs)
 
 
-def spheres_text(collision: CollisionSpheres, header: str = "") -> str:
+def spheres_text(collision: CollisionSpheres, header: str = "", robot: Robot | None = None) -> str:
     """The ``load_spheres`` YAML of ``collision`` (``header``: comment lines on top; centers rounded, radii rounded
-    up, so the written spheres contain these)."""
-    return fit.spheres_yaml(*link_spheres(collision), header)
+    up, so the written spheres contain these); with the ``robot`` they were fitted on, its chain's joints are
+    recorded and the YAML is refused on another chain."""
+    joints = None if robot is None else robot.joint_names
+    return fit.spheres_yaml(*link_spheres(collision), header, joints=joints)
 
 
 def coverage(

@@ -127,7 +127,8 @@ def build_yaml(
     options = {"samples": 5000, "clearance": READY_CLEARANCE, "reach": 0.02}
     pairs = fit.self_collision_pairs(load_panda().chain, spheres, PANDA_READY, **options)
     header = HEADER.format(margin=margin, base=base_margin, pad=pad, **options)
-    return fit.spheres_yaml(spheres, pairs, header, COMMENTS), spheres, pairs, seconds
+    text = fit.spheres_yaml(spheres, pairs, header, COMMENTS, joints=load_panda().joint_names)
+    return text, spheres, pairs, seconds
 
 
 def main() -> None:

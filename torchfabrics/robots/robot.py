@@ -30,6 +30,7 @@ class CollisionSpheres:
 def load_spheres(source, chain: KinematicChain) -> CollisionSpheres:
     """Collision spheres from a YAML file (str, PathLike or ``importlib.resources`` file) or an already loaded dict:
 
+    chain_joints: [joint_1, ...]   # optional: the chain's movable joints they were fitted on (else refused)
     spheres:            # link name: list of [x, y, z, radius] (m, in the link frame)
       link_a: [[0.0, 0.0, 0.1, 0.08], ...]
     self_collision:     # link pairs whose spheres must stay apart (links two or more joints apart)
@@ -43,6 +44,12 @@ def load_spheres(source, chain: KinematicChain) -> CollisionSpheres:
     data = source if isinstance(source, dict) else yaml.safe_load(source.read_text())
     if not isinstance(data, dict) or not isinstance(data.get("spheres"), dict):
         raise ValueError("spheres YAML must be a mapping with a 'spheres' mapping of link name -> [[x, y, z, r], ...]")
+    fitted = data.get("chain_joints")
+    if fitted is not None and (not isinstance(fitted, list) or [str(j) for j in fitted] != list(chain.joint_names)):
+        raise ValueError(
+            f"spheres: fitted on the chain of joints {fitted}, but this robot's chain has {list(chain.joint_names)}; "
+            "load the URDF with the root_link and end_link they were fitted with, or fit them again"
+        )
     links, rows = [], []
     for link, items in data["spheres"].items():
         chain.locate(link)  # raises on unknown link names

@@ -42,7 +42,7 @@ import itertools
 import json
 import math
 import os
-from collections.abc import Mapping
+from collections.abc import Mapping, Sequence
 from pathlib import Path
 
 import numpy as np
@@ -295,12 +295,22 @@ def self_collision_pairs(
     return pairs
 
 
-def spheres_yaml(spheres: Mapping, pairs, header: str = "", comments: Mapping | None = None, digits: int = 4) -> str:
+def spheres_yaml(
+    spheres: Mapping,
+    pairs,
+    header: str = "",
+    comments: Mapping | None = None,
+    digits: int = 4,
+    joints: Sequence[str] | None = None,
+) -> str:
     """The ``load_spheres`` YAML text of ``spheres`` (link name -> (centers, radii)) and ``pairs`` (link pairs);
-    ``header``: comment lines on top, ``comments``: an optional comment per link. Centers are rounded to
-    ``digits`` decimals and radii rounded up, so the written spheres still contain the fitted ones."""
+    ``header``: comment lines on top, ``comments``: an optional comment per link, ``joints``: the movable joints of
+    the chain they were fitted on (``load_spheres`` refuses them on another). Centers are rounded to ``digits``
+    decimals and radii rounded up, so the written spheres still contain the fitted ones."""
     scale = 10**digits
     lines = [f"# {line}".rstrip() for line in header.splitlines()]
+    if joints is not None:
+        lines.append("chain_joints: [" + ", ".join(_name(j) for j in joints) + "]  # the chain fitted on, base to tip")
     lines.append("spheres:            # link name: list of [x, y, z, radius] in the link frame (m)")
     for link, (centers, radii) in spheres.items():
         note = (comments or {}).get(link)

@@ -43,7 +43,7 @@ def main(argv=None) -> None:
         f"`python -m torchfabrics.robots.urdf_spheres` (margin {args.margin} m, {args.samples} samples per link;\n"
         f"self-collision pairs apart at the ready pose {[round(v, 4) for v in robot.ready.tolist()]})."
     )
-    args.out.write_text(spheres_text(collision, header))
+    args.out.write_text(spheres_text(collision, header, robot))
     outside, worst = coverage(robot, collision)
     counts = ", ".join(f"{link}: {len(r)}" for link, (_, r) in per_link.items())
     print(f"{len(collision.links)} spheres ({counts}) in {seconds:.1f} s; {len(pairs)} self-collision link pairs")

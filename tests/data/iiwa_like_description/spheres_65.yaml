@@ -1,6 +1,7 @@
 # Collision spheres of iiwa_like.urdf (end link tool), fitted to its link geometry by
 # `python -m torchfabrics.robots.urdf_spheres` (margin 0.015 m, 2000 samples per link;
 # self-collision pairs apart at the ready pose [0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0]).
+chain_joints: [iiwa_joint_1, iiwa_joint_2, iiwa_joint_3, iiwa_joint_4, iiwa_joint_5, iiwa_joint_6, iiwa_joint_7]  # the chain fitted on, base to tip
 spheres:            # link name: list of [x, y, z, radius] in the link frame (m)
   link_0:
     - [0.0000, 0.0001, 0.1484, 0.1009]

@@ -5,6 +5,7 @@
 # a sphere of its link. Self-collision: link pairs >= 2 joints apart, within 0.02 m of each other at one of
 # 5000 random configurations, whose sphere pairs are more than 0.5 x their summed radii apart at the
 # ready pose (spheres.self_collision_pairs). Units: m.
+chain_joints: [panda_joint1, panda_joint2, panda_joint3, panda_joint4, panda_joint5, panda_joint6, panda_joint7]  # the chain fitted on, base to tip
 spheres:            # link name: list of [x, y, z, radius] in the link frame (m)
   panda_link0:  # base
     - [-0.0300, -0.0026, 0.0667, 0.1205]

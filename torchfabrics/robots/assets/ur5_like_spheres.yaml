@@ -1,6 +1,7 @@
 # Collision spheres of ur5_like.urdf (end link tcp), fitted to its link geometry by
 # `python -m torchfabrics.robots.urdf_spheres` (margin 0.03 m, 2000 samples per link;
 # self-collision pairs apart at the ready pose [0.0, -1.5708, 1.5708, -1.5708, -1.5708, 0.0]).
+chain_joints: [shoulder_pan_joint, shoulder_lift_joint, elbow_joint, wrist_1_joint, wrist_2_joint, wrist_3_joint]  # the chain fitted on, base to tip
 spheres:            # link name: list of [x, y, z, radius] in the link frame (m)
   base_link:
     - [0.0199, 0.0035, 0.0431, 0.0756]
