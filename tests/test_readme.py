@@ -1,9 +1,10 @@
-"""Every Python block of the README runs as printed, in order, in one namespace (as a reader pastes them), in a
-temporary folder (what they write stays there); the 15-line fabric reaches its goals outside the disc, the "Your
-robot" block's arm reaches its target clear of the ball and trains without a collision, and the layer block's
-gradient reaches the network."""
+"""Every Python block of the README runs as printed, each on its own (its imports included: a reader may paste any one
+of them), in a temporary folder (what they write stays there); the 15-line fabric reaches its goals outside the disc,
+the "Your robot" block's arm reaches its target clear of the ball and trains without a collision or a warning, and the
+layer block's gradient reaches the network."""
 
 import re
+import warnings
 from pathlib import Path
 
 import torch
@@ -24,12 +25,18 @@ def test_every_readme_python_block_runs_and_does_what_it_says(tmp_path, monkeypa
     blocks = python_blocks()
     fabric_block, robot_block = section_block("A fabric in 15 lines"), section_block("Your robot")
     assert len(blocks) >= 4 and blocks[0] == fabric_block and len(fabric_block.strip().splitlines()) <= 20
-    assert robot_block in blocks and len(robot_block.strip().splitlines()) < 20
+    assert robot_block in blocks and len(robot_block.strip().splitlines()) <= 21
     monkeypatch.chdir(tmp_path)
     scope: dict = {}
     torch.manual_seed(0)
     for block in blocks:
-        exec(compile(block, str(README), "exec"), scope)
+        alone: dict = {}  # each block in a fresh namespace
+        with warnings.catch_warnings(record=True) as caught:
+            warnings.simplefilter("always")
+            exec(compile(block, str(README), "exec"), alone)
+        if block == robot_block:  # the tiny training settings trigger none of SB3's warnings (e.g. its batch size)
+            assert not [w for w in caught if "stable_baselines3" in w.filename], [str(w.message) for w in caught]
+        scope.update(alone)
     robot, path, target, ball = scope["robot"], scope["path"], scope["target"], scope["ball"]
     assert float((robot.end_effector()(path[0, -1:]) - target).norm()) < 1e-3  # measured 5e-6 m
     centers = robot.collision_points()(path[0]).view(path.shape[1], -1, 3)  # (T, S, 3)
@@ -48,7 +55,7 @@ def test_every_readme_python_block_runs_and_does_what_it_says(tmp_path, monkeypa
     centers = ball.centers[0, 0] + t[:, None] * ball.velocities[0, 0]  # (T, 3)
     assert float(((y - centers[:, None]).norm(dim=-1) - r - ball.radii[0, 0]).min()) > 0
     net, qs = scope["net"], scope["qs"]
-    assert qs.shape == (2, 51, 2) and float((qs.norm(dim=-1) - 1).min()) > 0  # the layer's rollout stays outside
+    assert qs.shape == (2, 51, 2) and float((qs.detach().norm(dim=-1) - 1).min()) > 0  # the rollout stays outside
     assert net.weight.grad is not None and bool(torch.isfinite(net.weight.grad).all())
     assert float(net.weight.grad.abs().max()) > 0  # the loss reaches the network through 50 safe steps
 
