@@ -23,8 +23,17 @@ def test_shipped_configs_load_and_round_trip(name):
     if "panda" in name:
         pytest.importorskip("torchfabrics.envs.panda_reach")
     config = load_config(name)
-    assert config.name == name
+    assert config.name == (name if config.env != "torchfabrics/Reach-v0" else f"{name}-ur5_like")
     assert from_dict(config.to_dict()) == config  # what train() saves reads back equal
+
+
+def test_a_reach_run_is_named_after_its_robot():
+    """``reach_ppo`` trains any robot; its runs are named after it (so two robots' runs never share a folder), unless
+    the config names the run."""
+    iiwa = "tests/data/iiwa_like_description/urdf/iiwa_like.urdf"
+    assert load_config("reach_ppo", [f"env_kwargs.urdf={iiwa}"]).name == "reach_ppo-iiwa_like"
+    assert load_config("reach_ppo", ["env_kwargs.urdf=ur5_like"]).name == "reach_ppo-ur5_like"
+    assert load_config("reach_ppo", [f"env_kwargs.urdf={iiwa}", "name=mine"]).name == "mine"
 
 
 def test_the_default_configs_exist():

@@ -39,7 +39,7 @@ config = load_config("planar_arm_ppo", ["seed=1"])
 assert (config.name, config.seed, config.env) == ("planar_arm_ppo", 1, "torchfabrics/PlanarArm-v0"), config
 panda = load_panda()
 ur5 = load_ur5_like()  # the second robot's URDF and fitted spheres, for torchfabrics/Reach-v0 and its config
-assert len(ur5.spheres.links) == 24 and load_config("ur5_reach_ppo").env == "torchfabrics/Reach-v0"
+assert len(ur5.spheres.links) == 24 and load_config("reach_ppo").env == "torchfabrics/Reach-v0"
 surface = np.load(files("torchfabrics.robots") / "assets" / "panda_surface.npz")
 modules = {n: getattr(m, "__file__", None) for n, m in sys.modules.items() if n.split(".")[0] == "torchfabrics"}
 outside = {n: f for n, f in modules.items() if f is not None and not f.startswith(site)}

@@ -63,7 +63,7 @@ class RunConfig:
     env: str  # a registered torchfabrics id, e.g. "torchfabrics/PlanarArm-v0"
     algo: str  # an ALGORITHMS key: "ppo" or "sac"
     total_steps: int  # environment steps (summed over the vector env's sub-envs)
-    name: str = ""  # label of the run (default: the config file's name)
+    name: str = ""  # label of the run (default: the config file's name; Reach-v0's with its robot's: ``default_name``)
     num_envs: int = 16
     seed: int = 0
     env_kwargs: dict[str, Any] = field(default_factory=dict)  # env config overrides (and action_mode)
@@ -347,8 +347,19 @@ def load_config(name: str | Path, overrides: typing.Sequence[str] = ()) -> RunCo
     data = _read(path)
     for text in overrides:
         data = merge(data, parse_override(text))
-    data.setdefault("name", path.stem)
+    data.setdefault("name", default_name(path.stem, data))
     return from_dict(data)
+
+
+def default_name(stem: str, data: dict) -> str:
+    """A run's name: its config file's, and for Reach-v0 (any robot) the robot's after it: ``reach_ppo-ur5_like``."""
+    if str(data.get("env", "")).removeprefix(PORTABLE_PREFIX) != "torchfabrics/Reach-v0":
+        return stem
+    from torchfabrics.envs.reach import ReachConfig  # the env's default robot (imported on use)
+
+    kwargs = data.get("env_kwargs")
+    urdf = kwargs.get("urdf", ReachConfig.urdf) if isinstance(kwargs, dict) else ReachConfig.urdf
+    return f"{stem}-{Path(urdf).stem}" if isinstance(urdf, str) and urdf else stem
 
 
 def save_config(config: RunConfig, path: Path) -> None:

@@ -1,5 +1,7 @@
-# Reach-v0 on the shipped UR5-like arm (6-dof, fitted collision spheres, wall traps across the start-goal segment),
-# potential actions (the agent moves the TCP attractor's target), PPO with PandaReach-v0's hyperparameters.
+# Reach-v0 on any robot: the shipped UR5-like arm by default (6-dof, fitted collision spheres, wall traps across the
+# start-goal segment), env_kwargs.urdf=ROBOT.urdf (with end_link, spheres, ...) for yours; the run is named after the
+# robot (reach_ppo-ur5_like). Potential actions (the agent moves the TCP attractor's target), PPO with PandaReach-v0's
+# hyperparameters.
 env: torchfabrics/Reach-v0
 algo: ppo
 seed: 0
