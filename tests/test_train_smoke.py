@@ -104,11 +104,16 @@ def test_evaluation_batches_do_not_change_the_episodes(monkeypatch):
         assert getattr(parts, key) == pytest.approx(getattr(whole, key), rel=1e-5)
 
 
-def test_steps_to_threshold_interpolates_between_points():
+def test_steps_to_threshold_interpolates_between_points_and_means_to_stay():
     curve = [{"steps": 0, "success": 0.5}, {"steps": 100, "success": 0.7}, {"steps": 200, "success": 0.9}]
     assert steps_to(curve, 0.8) == pytest.approx(150.0)
-    assert steps_to(curve, 0.5) == 0.0
+    assert steps_to(curve, 0.5) == 100.0  # the first evaluation after training started
     assert math.isnan(steps_to(curve, 0.95))
+    fell = [{"steps": 0, "success": 15 / 16}, {"steps": 100, "success": 0.6}, {"steps": 200, "success": 0.5}]
+    assert math.isnan(steps_to(fell, 0.8))  # an untrained score at step 0 is not reaching it
+    dipped = [*curve[:1], {"steps": 100, "success": 0.85}, {"steps": 200, "success": 0.7}]
+    dipped.append({"steps": 300, "success": 0.9})
+    assert steps_to(dipped, 0.8) == pytest.approx(250.0)  # from the last crossing on, it stays
 
 
 def test_cli_evaluates_compares_and_plots(tmp_path, capsys):

@@ -45,17 +45,24 @@ def load_run(path: Path) -> Run:
 
 
 def steps_to(curve: Sequence[dict[str, Any]], threshold: float, key: str = "success") -> float:
-    """Env steps at which ``curve``'s ``key`` first reaches ``threshold`` (linear between the evaluation
-    points; nan if never)."""
-    previous = None
-    for row in curve:
-        if row[key] >= threshold:
-            if previous is None or previous[key] == row[key]:
-                return float(row["steps"])
-            w = (threshold - previous[key]) / (row[key] - previous[key])
-            return float(previous["steps"] + w * (row["steps"] - previous["steps"]))
-        previous = row
-    return math.nan
+    """Env steps at which ``curve``'s ``key`` reaches ``threshold`` to stay: the first evaluation after training
+    started (steps > 0) from which every later one is >= ``threshold``, interpolated linearly from the evaluation
+    before it where that one is below (nan if the last evaluation is below: a run that falls back never reached it;
+    an untrained policy's score at step 0 counts for nothing)."""
+    rows = list(curve)
+    k = len(rows)
+    while k > 0 and rows[k - 1][key] >= threshold:  # rows[k:] all reach it
+        k -= 1
+    while k < len(rows) and rows[k]["steps"] <= 0:
+        k += 1
+    if k == len(rows):
+        return math.nan
+    first = rows[k]
+    if k == 0 or rows[k - 1][key] >= threshold:  # nothing below before it (a step-0 score at the threshold)
+        return float(first["steps"])
+    previous = rows[k - 1]
+    w = (threshold - previous[key]) / (first[key] - previous[key])
+    return float(previous["steps"] + w * (first["steps"] - previous["steps"]))
 
 
 def spread(values: Sequence[float], fmt: str) -> str:
