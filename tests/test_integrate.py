@@ -71,3 +71,35 @@ def test_gradcheck_through_a_short_rollout():
         return qs[:, -1], qds[:, -1]
 
     assert torch.autograd.gradcheck(final, (q, qd, goal))
+
+
+def test_a_rollout_stops_at_its_tolerance_and_reports_which_rows_converged():
+    """The damped attractor comes to rest at its goal: with a tolerance the rollout stops at the first step where
+    every row is at rest (|qd|, |qdd| <= tol), equal to the full rollout up to there; the report says which rows
+    converged (none after 5 steps), how many steps were taken and counts the safe steps' substeps. Checkpointed, it
+    stops at the same step; a plain accel function and the layer stop too."""
+    fabric = attractor_fabric()
+    q, qd = torch.randn(3, 2, generator=torch.Generator().manual_seed(0), dtype=D), torch.zeros(3, 2, dtype=D)
+    goal = torch.tensor([[0.5, -1.0]], dtype=D)
+    full, full_qd, report = tf.rollout(fabric, q, qd, 0.05, 600, goal=goal, return_report=True)
+    assert report.converged is None and report.steps == 600 and not bool(report.stalled.any())
+    assert bool((report.substeps >= 600).all()) and bool((report.rejected == 0).all())
+    tol = 1e-2
+    qs, qds, report = tf.rollout(fabric, q, qd, 0.05, 600, goal=goal, tolerance=tol, return_report=True)
+    full_qdd = torch.stack([fabric(full[:, k], full_qd[:, k], goal=goal) for k in range(601)], 1)  # (3, 601, 2)
+    first = int(torch.nonzero(tf.integrate.at_rest(full_qd, full_qdd, tol).all(0))[0])  # every row at rest
+    assert 0 < first < 600 and report.steps == first and qs.shape == (3, first + 1, 2)
+    assert torch.equal(qs, full[:, : first + 1]) and bool(report.converged.all())
+    assert float((qs[:, -1] - goal).abs().max()) < 0.02
+    blocks, _, again = tf.rollout(fabric, q, qd, 0.05, 600, checkpoint_every=7, goal=goal, tolerance=tol,
+                                  return_report=True)  # fmt: skip
+    assert again.steps == first and torch.equal(blocks, qs)
+    short = tf.rollout(fabric, q, qd, 0.05, 5, goal=goal, tolerance=tol, return_report=True)[2]
+    assert short.steps == 5 and not bool(short.converged.any())  # not yet at rest after 5 steps
+    damped = lambda q, qd: -(q - 1.0) - 2.0 * qd  # noqa: E731  (critically damped, a plain function)
+    plain, _, report = tf.rollout(damped, q, qd, 0.05, 2000, "rk4", tolerance=tol, return_report=True)
+    assert report.steps < 2000 and bool(report.converged.all()) and float((plain[:, -1] - 1).abs().max()) < 0.02
+    layer = tf.FabricLayer(fabric, steps=600, dt=0.05, tolerance=tol)
+    assert torch.equal(layer(q, qd, goal=goal)[0], qs)  # the layer stops where the rollout does
+    with pytest.raises(ValueError, match="tolerance must be"):
+        tf.rollout(fabric, q, qd, 0.05, 5, goal=goal, tolerance=-1.0)

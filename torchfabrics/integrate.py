@@ -370,6 +370,26 @@ def step(
     return (q, qd, report) if return_report else (q, qd)
 
 
+@dataclass(frozen=True)
+class RolloutReport:
+    """Per row (B,) of a rollout: ``converged`` (bool: at rest within the ``tolerance`` at the last state, |qd| and
+    |qdd| <= tolerance in the max norm; None without one), ``stalled`` (bool: a safe step held the row at rest),
+    ``substeps`` and ``rejected`` (int64: accepted integration steps and rejected proposals, summed); ``steps``: how
+    many steps were taken (fewer than asked when every row converged first)."""
+
+    converged: Tensor | None
+    stalled: Tensor
+    substeps: Tensor
+    rejected: Tensor
+    steps: int
+
+
+def at_rest(qd: Tensor, qdd: Tensor, tolerance: float) -> Tensor:
+    """(B,) bool: |qd| and |qdd| (B, n) within ``tolerance`` (max norm): the fabric at rest, at a minimum of its
+    potential where the theorems apply."""
+    return (qd.abs().amax(-1) <= tolerance) & (qdd.abs().amax(-1) <= tolerance)
+
+
 def rollout(
     accel: Accel,
     q: Tensor,
@@ -379,11 +399,16 @@ def rollout(
     method: str = DEFAULT_METHOD,
     checkpoint_every: int = 0,
     safety: Safety = Safety(),
+    tolerance: float | None = None,
+    return_report: bool = False,
     **inputs,
-) -> tuple[Tensor, Tensor]:
+):
     """Integrate ``steps`` steps (safe steps for a ``Fabric``, see ``step``); returns positions and velocities
-    (B, steps + 1, n), start included. Moving ``inputs`` (obstacles, goals with velocities) are those at the start:
-    step k sees them k dt later.
+    (B, steps + 1, n), start included (and a ``RolloutReport`` with ``return_report``). Moving ``inputs``
+    (obstacles, goals with velocities) are those at the start: step k sees them k dt later.
+
+    ``tolerance``: stop once every row is at rest within it (``at_rest``: |qd|, |qdd| <= tolerance), so the result
+    may hold fewer than steps + 1 states; the report's ``converged`` says which rows are at the end.
 
     Differentiable end to end. Backprop memory grows with ``steps`` (every stage of every step is kept);
     ``checkpoint_every=k`` recomputes each block of k steps in the backward pass instead, storing
@@ -393,27 +418,53 @@ def rollout(
     steps, checkpoint_every = _count(steps, "steps"), _count(checkpoint_every, "checkpoint_every")
     _integrator(method)
     dt, safe = check_positive(dt, "dt"), isinstance(accel, Fabric)
+    if tolerance is not None:
+        tolerance = check_positive(tolerance, "tolerance")
 
-    def block(q: Tensor, qd: Tensor, k: int, start: int) -> tuple[Tensor, Tensor]:
+    def rest(q: Tensor, qd: Tensor, first: Evaluation | None, time: float) -> Tensor:
+        if tolerance is None:
+            return torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
+        qdd = first.qdd if first is not None else accel(q, qd, **later(inputs, time))
+        return at_rest(qd, qdd, tolerance)
+
+    def block(q: Tensor, qd: Tensor, k: int, start: int) -> tuple[Tensor, ...]:
         qs, qds, first = [], [], None
+        stalled = torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
+        substeps, rejected = torch.zeros_like(stalled, dtype=torch.int64), torch.zeros_like(stalled, dtype=torch.int64)
+        converged = stalled
         for i in range(start, start + k):
             now = later(inputs, i * dt)  # moving obstacles and goals at the step's start
             if safe:
-                q, qd, first, _ = safe_step(accel, q, qd, dt, method, safety, first, **now)
+                q, qd, first, report = safe_step(accel, q, qd, dt, method, safety, first, **now)
+                stalled, rejected = stalled | report.stalled, rejected + report.rejected
+                substeps = substeps + report.substeps
             else:
                 q, qd = _plain_step(accel, q, qd, dt, method, now)
+                substeps = substeps + 1
             qs.append(q)
             qds.append(qd)
-        return torch.stack(qs, 1), torch.stack(qds, 1)
+            converged = rest(q, qd, first, (i + 1) * dt)
+            if tolerance is not None and bool(converged.all()):
+                break
+        return torch.stack(qs, 1), torch.stack(qds, 1), stalled, substeps, rejected, converged
 
     qs, qds, done = [q[:, None]], [qd[:, None]], 0
-    while done < steps:
+    stalled = torch.zeros(q.shape[0], dtype=torch.bool, device=q.device)
+    substeps, rejected = torch.zeros_like(stalled, dtype=torch.int64), torch.zeros_like(stalled, dtype=torch.int64)
+    converged = rest(q, qd, None, 0.0) if tolerance is not None and steps else stalled
+    while done < steps and not (tolerance is not None and bool(converged.all())):
         k = steps - done if checkpoint_every == 0 else min(checkpoint_every, steps - done)
         if checkpoint_every and torch.is_grad_enabled():
-            bq, bqd = checkpoint(block, q, qd, k, done, use_reentrant=False)
+            bq, bqd, *flags = checkpoint(block, q, qd, k, done, use_reentrant=False)
         else:
-            bq, bqd = block(q, qd, k, done)
+            bq, bqd, *flags = block(q, qd, k, done)
         qs.append(bq)
         qds.append(bqd)
-        q, qd, done = bq[:, -1], bqd[:, -1], done + k
-    return torch.cat(qs, 1), torch.cat(qds, 1)
+        stalled, substeps, rejected = stalled | flags[0], substeps + flags[1], rejected + flags[2]
+        converged = flags[3]
+        q, qd, done = bq[:, -1], bqd[:, -1], done + bq.shape[1]
+    qs, qds = torch.cat(qs, 1), torch.cat(qds, 1)
+    if not return_report:
+        return qs, qds
+    report = RolloutReport(converged if tolerance is not None else None, stalled, substeps, rejected, done)
+    return qs, qds, report

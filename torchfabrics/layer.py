@@ -55,6 +55,8 @@ class FabricLayer(nn.Module):
         method: integrator ("euler", "semi_implicit", "rk4" (the default, as in step and rollout)).
         checkpoint_every: gradient checkpointing block length (0: off).
         truncate_every: truncated-backprop block length (0: off): the state is detached every k steps.
+        tolerance: stop the rollout once every row is at rest within it (``integrate.at_rest``): the result then
+            holds fewer than steps + 1 states (None: always ``steps``).
     """
 
     def __init__(
@@ -65,6 +67,7 @@ class FabricLayer(nn.Module):
         method: str = DEFAULT_METHOD,
         checkpoint_every: int = 0,
         truncate_every: int = 0,
+        tolerance: float | None = None,
     ):
         super().__init__()
         if not isinstance(fabric, Fabric):
@@ -77,6 +80,7 @@ class FabricLayer(nn.Module):
         self.dt, self.method = None if dt is None else check_positive(dt, "dt"), method
         self.checkpoint_every = _count(checkpoint_every, "checkpoint_every")
         self.truncate_every = _count(truncate_every, "truncate_every")
+        self.tolerance = None if tolerance is None else check_positive(tolerance, "tolerance")
 
     @property
     def inputs(self) -> tuple[str, ...]:
@@ -94,14 +98,19 @@ class FabricLayer(nn.Module):
             k = min(block, self.steps - done)
             if done:  # truncated backprop: the next block starts from a detached state
                 q, qd = q.detach(), qd.detach()
-            bq, bqd = rollout(self.fabric, q, qd, self.dt, k, self.method, self.checkpoint_every, **inputs)
+            options = {"tolerance": self.tolerance, "return_report": True}
+            bq, bqd, report = rollout(self.fabric, q, qd, self.dt, k, self.method, self.checkpoint_every, **options,
+                                      **inputs)  # fmt: skip
             qs.append(bq[:, 1:])
             qds.append(bqd[:, 1:])
             q, qd, done = bq[:, -1], bqd[:, -1], done + k
+            if report.converged is not None and bool(report.converged.all()):
+                break
         return torch.cat(qs, 1), torch.cat(qds, 1)
 
     def extra_repr(self) -> str:
         return (
             f"steps={self.steps}, dt={self.dt}, method={self.method!r}, "
-            f"checkpoint_every={self.checkpoint_every}, truncate_every={self.truncate_every}"
+            f"checkpoint_every={self.checkpoint_every}, truncate_every={self.truncate_every}, "
+            f"tolerance={self.tolerance}"
         )
