@@ -1,7 +1,7 @@
 """``rgb_array`` frames of fabric scenes with matplotlib (Agg canvas, no pyplot state): 2-D scenes (the robot's
-polyline, limits, floor) and 3-D scenes (the arm's joint origins and TCP), with every obstacle kind of the scene's
-sets drawn: spheres / circles, capsules, boxes, planes (their obstacle side within the workspace box) and points;
-sensed sets (a depth camera's points) as dots over the true shapes.
+polyline, limits, floor) and 3-D scenes (the arm's joint origins and TCP, its collision spheres), with every obstacle
+kind of the scene's sets drawn: spheres / circles, capsules, boxes, planes (their obstacle side within the workspace
+box) and points; sensed sets (a depth camera's points) as dots over the true shapes.
 
 ``examples/env_traps.py`` draws the README's figures with ``draw_scene`` / ``draw_scene_3d``.
 """
@@ -60,6 +60,13 @@ def draw_scene_3d(ax, task, state, index: int, trails=()) -> None:
     ax.scatter(*scene.goal[index].cpu().numpy(), marker="*", s=200, color="tab:green")
     arm = task.skeleton(state.q[index : index + 1])[0].detach().cpu().numpy()  # (J, 3)
     ax.plot(*arm.T, "-o", color="tab:blue", lw=3, markersize=4)
+    radii = task.point_radii()
+    if radii is not None:  # the body's collision spheres
+        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 9), np.linspace(0, np.pi, 5))
+        unit = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])  # (3, 5, 9)
+        body = task.body_points(state.q[index : index + 1])[0].detach().cpu().numpy()  # (P, 3)
+        for c, r in zip(body, radii.detach().cpu().numpy().reshape(-1), strict=True):
+            ax.plot_surface(*(c[:, None, None] + r * unit), color="tab:blue", alpha=0.15, linewidth=0)
     ax.set(
         xlim=(lo[0], hi[0]), ylim=(lo[1], hi[1]), zlim=(lo[2], hi[2]), xticklabels=[], yticklabels=[], zticklabels=[]
     )

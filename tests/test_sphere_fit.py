@@ -26,6 +26,7 @@ from torchfabrics.robots import (
     spheres,
 )
 from torchfabrics.robots import collision as fit
+from torchfabrics.robots.figure import spheres_figure
 from torchfabrics.robots.shapes import Box, Capsule, Mesh, read_mesh, sample_union
 from torchfabrics.robots.urdf_spheres import main as fit_cli
 from torchfabrics.robots.urdf_xml import Geometry, origin_matrix, read_urdf
@@ -150,6 +151,24 @@ def test_spheres_yaml_round_trip(ur5, tmp_path):
     assert robot.with_spheres(collision).collision_points()(robot.ready[None]).shape == (1, 3 * len(collision.links))
 
 
+def test_the_spheres_figure_draws_every_sphere_and_the_link_surfaces(ur5):
+    """One surface per sphere per view, the link geometry's samples as dots in each view, the chain as a line; a
+    robot without spheres or a q of the wrong length raises naming it."""
+    robot, collision, _ = ur5
+    fitted = robot.with_spheres(collision)
+    fig = spheres_figure(fitted, q=fitted.ready.tolist())
+    assert len(fig.axes) == 2 and f"{len(collision.radii)} collision spheres on" in fig.texts[0].get_text()
+    for ax in fig.axes:
+        surfaces = [c for c in ax.collections if type(c).__name__ == "Poly3DCollection"]
+        dots = [c for c in ax.collections if type(c).__name__ == "Path3DCollection"]
+        assert len(surfaces) == len(collision.radii) and len(dots) == len(robot.geometry)
+        assert len(ax.lines) == 1 and len(ax.lines[0].get_xdata()) == robot.n + 2  # base, joints, TCP
+    with pytest.raises(ValueError, match="has no collision spheres"):
+        spheres_figure(robot)
+    with pytest.raises(ValueError, match=r"q must hold 6 joint values"):
+        spheres_figure(fitted, q=[0.0, 1.0])
+
+
 def test_a_spheres_yaml_is_refused_on_another_chain_than_it_was_fitted_on(ur5, tmp_path):
     """``spheres_text(..., robot)`` records the chain's joints; the YAML then loads on that chain and is refused on
     one from another root whose links include every link it names (the arm's spheres on a longer chain)."""
@@ -170,10 +189,11 @@ def test_a_spheres_yaml_is_refused_on_another_chain_than_it_was_fitted_on(ur5, t
 
 
 def test_the_command_line_writes_a_loadable_yaml(tmp_path, capsys):
-    out = tmp_path / "spheres.yaml"
-    fit_cli([str(UR5), "--end-link", "tcp", "--samples", "300", "--out", str(out)])
+    out, figure = tmp_path / "spheres.yaml", tmp_path / "spheres.png"
+    fit_cli([str(UR5), "--end-link", "tcp", "--samples", "300", "--out", str(out), "--figure", str(figure)])
     printed = capsys.readouterr().out
     assert "spheres (base_link:" in printed and "fresh surface samples outside every sphere" in printed
+    assert figure.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and f"wrote {figure}" in printed
     robot = load_urdf(UR5, end_link="tcp")
     assert len(load_spheres(yaml.safe_load(out.read_text()), robot.chain).links) > 6
 

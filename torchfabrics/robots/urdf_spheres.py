@@ -1,8 +1,9 @@
 """Fit collision spheres to a URDF's link geometry from a shell and write them as a spheres YAML.
 
 ``python -m torchfabrics.robots.urdf_spheres ROBOT.urdf --end-link LINK [--package-dir NAME=FOLDER ...]
-[--ready Q1 Q2 ...] [--margin M] --out spheres.yaml`` (see ``torchfabrics.robots.collision``); prints the sphere
-counts per link, the fit time, the self-collision pairs and the coverage of fresh surface samples. Load the result with
+[--ready Q1 Q2 ...] [--margin M] --out spheres.yaml [--figure spheres.png]`` (see ``torchfabrics.robots.collision``);
+prints the sphere counts per link, the fit time, the self-collision pairs and the coverage of fresh surface samples;
+``--figure`` also draws the spheres over the links (``torchfabrics.robots.figure``). Load the result with
 ``load_urdf(ROBOT.urdf, end_link=LINK, spheres="spheres.yaml")``.
 """
 
@@ -30,6 +31,7 @@ def main(argv=None) -> None:
     parser.add_argument("--margin", type=float, default=MARGIN)
     parser.add_argument("--samples", type=int, default=SAMPLES)
     parser.add_argument("--out", type=Path, required=True, help="the spheres YAML to write")
+    parser.add_argument("--figure", type=Path, default=None, help="also a PNG of the spheres over the links")
     args = parser.parse_args(argv)
     dirs = dict(item.split("=", 1) for item in args.package_dir)
     torch.set_num_threads(1)
@@ -48,6 +50,11 @@ def main(argv=None) -> None:
     counts = ", ".join(f"{link}: {len(r)}" for link, (_, r) in per_link.items())
     print(f"{len(collision.links)} spheres ({counts}) in {seconds:.1f} s; {len(pairs)} self-collision link pairs")
     print(f"fresh surface samples outside every sphere: {outside:.3%}, worst {1000 * worst:+.1f} mm; wrote {args.out}")
+    if args.figure is not None:
+        from .figure import spheres_figure  # matplotlib, imported only for a figure
+
+        spheres_figure(robot.with_spheres(collision), path=args.figure)
+        print(f"wrote {args.figure}")
 
 
 if __name__ == "__main__":
