@@ -36,8 +36,11 @@ class ReachConfig(RobotReachConfig):
     urdf: str = "ur5_like"  # a URDF file, or the name of a shipped robot (torchfabrics.robots.SHIPPED)
     end_link: str = ""  # the TCP's link ("": the URDF's only leaf link)
     root_link: str = ""  # the base link ("": the URDF's root)
-    package_dirs: tuple[tuple[str, str], ...] = ()  # package name -> folder for package:// mesh file names, given as
-    # a mapping (as ``load_urdf``'s) or "NAME=FOLDER" strings (a shell's); kept as sorted (name, folder) pairs
+    package_dirs: tuple[str, ...] = ()  # package name -> folder for package:// mesh file names, given as a mapping
+    # (as ``load_urdf``'s) or "NAME=FOLDER" strings (a shell's, a config file's); kept as sorted "NAME=FOLDER"
+    hold: tuple[str, ...] = ()  # joints off the chain held at a value (not swept) for the fit, as a mapping
+    # {"head_pan_joint": 0.0} or "NAME=VALUE" strings; kept as sorted "NAME=VALUE"
+    leave_out: tuple[str, ...] = ()  # links whose geometry the fit leaves out (with what hangs off the chain below)
     spheres: str = ""  # a collision-spheres YAML ("": a shipped robot's; else fitted at the first make in a process)
     ready: tuple[float, ...] = ()  # the posture term's pose and the scenes' center (rad; (): the robot's)
     start_noise: float = 0.3  # rad: the start is ready + uniform noise in [-0.3, 0.3] per joint
@@ -65,13 +68,16 @@ class ReachConfig(RobotReachConfig):
         if not self.urdf:
             raise ValueError("urdf must name a URDF file or a shipped robot")
         object.__setattr__(self, "package_dirs", _package_dirs(self.package_dirs))
+        object.__setattr__(self, "hold", _hold(self.hold))
+        if isinstance(self.leave_out, str) or not all(isinstance(v, str) and v for v in self.leave_out):
+            raise ValueError(f"leave_out must be a list of link names; got {self.leave_out!r}")
         if self.ready:
             checks.check_numbers(self.ready, "ready")
 
 
-def _package_dirs(value) -> tuple[tuple[str, str], ...]:
-    """``package_dirs`` as sorted (name, folder) pairs, from a mapping name -> folder (str or PathLike), "NAME=FOLDER"
-    strings or such pairs."""
+def _package_dirs(value) -> tuple[str, ...]:
+    """``package_dirs`` as sorted "NAME=FOLDER" strings, from a mapping name -> folder (str or PathLike), such strings
+    or (name, folder) pairs."""
     if isinstance(value, Mapping):
         items = list(value.items())
     elif isinstance(value, str) or not isinstance(value, Sequence):
@@ -82,7 +88,24 @@ def _package_dirs(value) -> tuple[tuple[str, str], ...]:
     if items is None or not all(pair(v) and isinstance(v[1], str | PathLike) for v in items):
         expected = "{'NAME': 'FOLDER'} or 'NAME=FOLDER' strings"
         raise ValueError(f"package_dirs must map package names to folders ({expected}); got {value!r}")
-    return tuple(sorted((name, str(folder)) for name, folder in items))
+    return tuple(sorted(f"{name}={folder}" for name, folder in items))
+
+
+def _hold(value) -> tuple[str, ...]:
+    """``hold`` as sorted "NAME=VALUE" strings, from a mapping joint name -> value, such strings or pairs."""
+    items = None
+    if isinstance(value, Mapping):
+        items = list(value.items())
+    elif isinstance(value, Sequence) and not isinstance(value, str):
+        try:
+            items = [(v.split("=", 1)[0], float(v.split("=", 1)[1])) if isinstance(v, str) else tuple(v) for v in value]
+        except (IndexError, ValueError, TypeError):
+            items = None
+    number = lambda v: isinstance(v, int | float) and not isinstance(v, bool)  # noqa: E731
+    if items is None or not all(len(v) == 2 and isinstance(v[0], str) and v[0] and number(v[1]) for v in items):
+        expected = "{'NAME': 0.0} or 'NAME=VALUE' strings"
+        raise ValueError(f"hold must map joint names to values ({expected}); got {value!r}")
+    return tuple(sorted(f"{name}={float(v)!r}" for name, v in items))
 
 
 def chain_extent(robot: Robot) -> float:
@@ -108,9 +131,11 @@ class ReachTask(RobotReachTask):
 
     def load_robot(self) -> Robot:
         c = self.config
-        dirs = dict(c.package_dirs) or None
+        dirs = dict(item.split("=", 1) for item in c.package_dirs) or None
+        hold = {name: float(value) for name, value in (item.split("=", 1) for item in c.hold)} or None
         names = (c.end_link, c.root_link, c.spheres)
-        return load_robot(c.urdf, *(name or None for name in names), ready=c.ready or None, package_dirs=dirs)
+        options = {"package_dirs": dirs, "hold": hold, "leave_out": c.leave_out}
+        return load_robot(c.urdf, *(name or None for name in names), ready=c.ready or None, **options)
 
     def workspace(self, robot: Robot) -> tuple[Tensor, Tensor, float]:
         """A cube about the base that holds every configuration's TCP (``chain_extent``)."""

@@ -103,7 +103,7 @@ def test_package_dirs_is_a_mapping_as_load_urdf_takes_or_name_folder_strings():
     robot = {"urdf": str(IIWA), "end_link": "tool", "spheres": str(folder / "spheres_65.yaml")}
     by_map = ReachConfig(**robot, package_dirs={"iiwa_like_description": folder})
     assert by_map == ReachConfig(**robot, package_dirs=(f"iiwa_like_description={folder}",))
-    assert by_map.package_dirs == (("iiwa_like_description", str(folder)),)
+    assert by_map.package_dirs == (f"iiwa_like_description={folder}",)
     env = ReachEnv(**robot, package_dirs={"iiwa_like_description": folder})
     assert len(env.task.robot.sphere_radii) == 65
     with pytest.raises(FileNotFoundError, match=r"package_dirs\['iiwa_like_description'\]: no folder"):
@@ -111,6 +111,29 @@ def test_package_dirs_is_a_mapping_as_load_urdf_takes_or_name_folder_strings():
     for bad in ({"": folder}, ("nofolder",), "a=b", {"a": 1}):
         with pytest.raises(ValueError, match="package_dirs must map package names to folders"):
             ReachConfig(package_dirs=bad)
+
+
+def test_a_mobile_manipulator_with_a_head_goes_from_its_urdf_to_an_env():
+    """mobile_head_like.urdf as written (a floating base, wheels, a torso, a pan / tilt head, mimic fingers): the arm's
+    chain from base_link, the head held for the fit (``hold``, as a mapping or NAME=VALUE strings), spheres fitted at
+    the make; gymnasium's checker passes and random actions collide with nothing."""
+    path = str(Path(__file__).parent / "data" / "mobile_head_like.urdf")
+    robot = {"urdf": path, "end_link": "gripper_link", "root_link": "base_link"}
+    config = ReachConfig(**robot, hold={"head_pan_joint": 0.0, "head_tilt_joint": 0.5})
+    assert config.hold == ("head_pan_joint=0.0", "head_tilt_joint=0.5")
+    assert ReachConfig(**robot, hold=("head_tilt_joint=0.5", "head_pan_joint=0")) == config
+    for bad in ({"head_pan_joint": "up"}, ("head_pan_joint",), "head_pan_joint=0"):
+        with pytest.raises(ValueError, match="hold must map joint names to values"):
+            ReachConfig(**robot, hold=bad)
+    with pytest.raises(ValueError, match="leave_out must be a list of link names"):
+        ReachConfig(**robot, leave_out="head_pan_link")
+    env = ReachEnv(**robot, hold={"head_pan_joint": 0.0, "head_tilt_joint": 0.5})
+    assert env.task.robot.n == 5 and "head_tilt_link" not in env.task.robot.spheres.links  # off the chain: its frame
+    check_env(env, skip_render_check=True)
+    env.reset(seed=0)
+    for _ in range(10):
+        *_, info = env.step(env.action_space.sample())
+        assert not (info["collision"] or info["joint_limit_violation"])
 
 
 def test_continuous_joints_observe_as_wrapped_angles():

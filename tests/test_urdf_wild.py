@@ -13,7 +13,7 @@ from pathlib import Path
 import pytest
 import torch
 
-from torchfabrics.robots import chain_from_urdf, load_urdf
+from torchfabrics.robots import chain_from_urdf, fit_collision_spheres, load_urdf
 from torchfabrics.robots.collision import surface_samples
 
 DATA = Path(__file__).parent / "data"
@@ -279,3 +279,43 @@ def test_a_200_joint_chain_loads_and_its_kinematics_match_pytorch_kinematics(tmp
     got = robot.chain.link_transforms(q, ["l200"])[:, 0, :3, 3]
     torch.testing.assert_close(got, want, rtol=0, atol=1e-6)  # pk rounds origins to float32
     assert 1.5 < float(want[0].norm()) < 2.0  # 200 links of 1 cm, slightly curled
+
+
+def test_off_chain_joints_are_held_at_a_value_or_their_links_left_out():
+    """mobile_head_like.urdf: a pan / tilt head with a camera on the torso and two (mimic) fingers hang off the arm's
+    chain. Swept, the torso's frame carries the head at 16 x 16 poses (1 torso + 16 pan + 2 x 256 tilt and camera
+    shapes); held, at one pose each (4, placed where the held values put them); left out, none of it (1); the
+    fingers, not held, sweep as before. A hold on a chain joint, out of limits or of an unknown joint, and an unknown
+    link to leave out raise saying what to do."""
+    path, chain = DATA / "mobile_head_like.urdf", {"end_link": "gripper_link", "root_link": "base_link"}
+    swept = load_urdf(path, **chain).geometry
+    held = load_urdf(path, **chain, hold={"head_pan_joint": 0.5, "head_tilt_joint": -0.25}).geometry
+    out = load_urdf(path, **chain, leave_out=["head_pan_link"]).geometry
+    assert (len(swept["torso_lift_link"]), len(held["torso_lift_link"]), len(out["torso_lift_link"])) == (529, 4, 1)
+    assert len(held["wrist_link"]) == len(swept["wrist_link"]) == 1 + 2 * 6  # the fingers at 6 openings each
+    pan = [g for g in held["torso_lift_link"] if g.kind == "cylinder"][0].origin  # the head's pan housing
+    assert math.isclose(math.atan2(pan[1, 0], pan[0, 0]), 0.5, abs_tol=1e-12)  # turned by the held pan value
+    with pytest.raises(ValueError, match=r"hold: 'elbow_roll_joint' is a joint of the chain; choose root_link"):
+        load_urdf(path, **chain, hold={"elbow_roll_joint": 0.0})
+    with pytest.raises(ValueError, match=r"hold\['head_tilt_joint'\] must be a number within \[-0.76, 1.45\]"):
+        load_urdf(path, **chain, hold={"head_tilt_joint": 2.0})
+    with pytest.raises(ValueError, match=r"hold: 'neck' is not a movable joint of the URDF; its movable joints: \["):
+        load_urdf(path, **chain, hold={"neck": 0.0})
+    with pytest.raises(ValueError, match=r"leave_out names links the URDF does not have: \['hed'\]"):
+        load_urdf(path, **chain, leave_out=["hed"])
+
+
+def test_a_fit_warns_first_about_a_link_carrying_a_swept_head():
+    """The head swept over its joints puts 529 shapes on the torso's frame: fit_collision_spheres warns before it
+    starts sampling, naming the link and the options (hold, leave_out)."""
+    path, chain = DATA / "mobile_head_like.urdf", {"end_link": "gripper_link", "root_link": "base_link"}
+    swept = load_urdf(path, **chain)
+    with pytest.warns(UserWarning, match=r"link 'torso_lift_link' carries 529 shapes .* hold those joints at a value"):
+        with pytest.raises(RuntimeError, match="stop after the warning"):
+            with pytest.MonkeyPatch.context() as patch:
+                patch.setattr("torchfabrics.robots.collision.surface_samples", _stop)
+                fit_collision_spheres(swept)
+
+
+def _stop(*_args, **_kwargs):
+    raise RuntimeError("stop after the warning")

@@ -33,13 +33,24 @@ def load_ur5_like() -> Robot:
 SHIPPED = {"panda": load_panda, "ur5_like": load_ur5_like}
 
 
-def load_robot(urdf: str | Path, end_link=None, root_link=None, spheres=None, ready=None, package_dirs=None) -> Robot:
+def load_robot(
+    urdf: str | Path,
+    end_link=None,
+    root_link=None,
+    spheres=None,
+    ready=None,
+    package_dirs=None,
+    hold=None,
+    leave_out=(),
+) -> Robot:
     """A ``Robot`` with collision spheres: ``urdf`` a name in ``SHIPPED`` (with its own end link and spheres;
     ``ready`` may replace its ready pose) or a URDF file, loaded by ``load_urdf`` with ``end_link``, ``root_link``,
-    ``ready`` and ``package_dirs``. ``spheres``: a spheres YAML file; None: ``fit_collision_spheres`` with its
-    defaults (a few seconds), cached per process by the URDF's text and these arguments."""
+    ``ready``, ``package_dirs``, ``hold`` and ``leave_out``. ``spheres``: a spheres YAML file; None:
+    ``fit_collision_spheres`` with its defaults (a few seconds), cached per process by the URDF's text and these
+    arguments."""
     if str(urdf) in SHIPPED:
         given = {"end_link": end_link, "root_link": root_link, "spheres": spheres, "package_dirs": package_dirs}
+        given |= {"hold": hold, "leave_out": leave_out}
         if named := [name for name, value in given.items() if value]:
             raise ValueError(f"{named} are for a URDF file; the shipped robot {str(urdf)!r} brings its own")
         robot = SHIPPED[str(urdf)]()
@@ -49,15 +60,20 @@ def load_robot(urdf: str | Path, end_link=None, root_link=None, spheres=None, re
     path = Path(urdf)
     if not path.is_file():
         raise FileNotFoundError(f"urdf must be one of {sorted(SHIPPED)} or a URDF file; no file at {str(path)!r}")
-    dirs = dict(package_dirs or {})
-    robot = load_urdf(path, end_link, root_link, spheres, ready, package_dirs=dirs)
+    dirs, held, out = dict(package_dirs or {}), dict(hold or {}), tuple(leave_out)
+    robot = load_urdf(path, end_link, root_link, spheres, ready, package_dirs=dirs, hold=held, leave_out=out)
     if spheres is not None:
         return robot
     key = (hashlib.sha256(path.read_bytes()).hexdigest(), str(path.resolve()), robot.end_link, root_link)
-    return robot.with_spheres(_fitted(*key, tuple(robot.ready.tolist()), tuple(sorted(dirs.items()))))
+    shape = (tuple(sorted(dirs.items())), tuple(sorted(held.items())), out)
+    return robot.with_spheres(_fitted(*key, tuple(robot.ready.tolist()), *shape))
 
 
 @functools.lru_cache(maxsize=16)
-def _fitted(digest: str, path: str, end_link: str, root_link, ready: tuple, dirs: tuple) -> CollisionSpheres:
+def _fitted(
+    digest: str, path: str, end_link: str, root_link, ready: tuple, dirs: tuple, hold: tuple, leave_out: tuple
+) -> CollisionSpheres:
     """The fitted spheres of a URDF file (``digest``: its text's, so an edited file is fitted again)."""
-    return fit_collision_spheres(load_urdf(path, end_link, root_link, ready=ready, package_dirs=dict(dirs)))
+    robot = load_urdf(path, end_link, root_link, ready=ready, package_dirs=dict(dirs), hold=dict(hold),
+                      leave_out=leave_out)  # fmt: skip
+    return fit_collision_spheres(robot)

@@ -14,6 +14,7 @@ space but do not touch at the ready pose). ``spheres_text`` writes them as the Y
 from __future__ import annotations
 
 import math
+import warnings
 from collections.abc import Mapping
 from pathlib import Path
 
@@ -28,6 +29,7 @@ from .urdf import load_urdf
 
 MARGIN = 0.03  # m: how far a sphere may reach past its link (before the growth)
 SAMPLES = 2000  # per chain frame, for the fit (its cost grows with the square)
+MANY_SHAPES = 64  # a link carrying more shapes is warned about before the fit
 CHECK, GROWTH_SPACING = 4, 0.003  # the radii are grown over 4 x as many fresh samples, at least one per 3 mm x 3 mm
 
 
@@ -56,9 +58,12 @@ def fit_collision_spheres(
     clearance: float = 0.5,
     reach: float = 0.02,
     seed: int = 0,
+    progress: bool = True,
 ) -> CollisionSpheres:
     """Collision spheres covering the link geometry of ``robot`` (a ``Robot`` from ``load_urdf``, or a URDF path
-    loaded with ``end_link`` and ``package_dirs``), with their self-collision pairs.
+    loaded with ``end_link`` and ``package_dirs``), with their self-collision pairs. ``progress``: a bar over the
+    links on a terminal (tqdm); a link that carries more than ``MANY_SHAPES`` shapes (off-chain links swept over
+    their joints) is warned about first, saying what to do.
 
     ``margin`` (m): how far a sphere may reach past its link before the growth (larger: fewer, fatter spheres;
     one for all, or link name -> margin, ``MARGIN`` for the links it does not name: large flat links such as a
@@ -72,10 +77,18 @@ def fit_collision_spheres(
         robot = load_urdf(robot, end_link, package_dirs=package_dirs)
     elif end_link is not None or package_dirs is not None:
         raise ValueError("end_link and package_dirs are for a URDF path; pass them to load_urdf for a Robot")
+    for link, shapes in robot.geometry.items():
+        if len(shapes) > MANY_SHAPES:
+            warnings.warn(
+                f"fit_collision_spheres: link {link!r} carries {len(shapes)} shapes (links off the chain swept over "
+                "their joints' ranges): the fit may take minutes; hold those joints at a value "
+                "(load_urdf(..., hold={...})) or leave the links out (leave_out=[...])",
+                stacklevel=2,
+            )
     fitted = surface_samples(robot, samples, seed)
     fresh = surface_samples(robot, CHECK * samples, seed + 1, GROWTH_SPACING)
     options = {"margin": margin, "pad": pad, "clearance": clearance, "reach": reach, "seed": seed}
-    return spheres_from_samples(robot.chain, robot.ready, fitted, fresh, **options)
+    return spheres_from_samples(robot.chain, robot.ready, fitted, fresh, **options, progress=progress)
 
 
 def spheres_from_samples(
@@ -89,6 +102,7 @@ def spheres_from_samples(
     clearance: float = 0.5,
     reach: float = 0.02,
     seed: int = 0,
+    progress: bool = False,
 ) -> CollisionSpheres:
     """The collision spheres of per-link surface ``samples`` (link name -> (points (N, 3), outward normals
     (N, 3)), in the link frames): fitted (``margin``: one, or link name -> margin, default ``MARGIN``), grown over
@@ -97,7 +111,7 @@ def spheres_from_samples(
     if isinstance(margin, Mapping) and (unknown := sorted(set(margin) - set(samples))):
         raise ValueError(f"margin names links that carry no spheres: {unknown}; those that do: {list(samples)}")
     margins = {link: margin.get(link, MARGIN) for link in samples} if isinstance(margin, Mapping) else margin
-    fitted = fit.fit_link_spheres(samples, margins)
+    fitted = fit.fit_link_spheres(samples, margins, progress=progress)
     grown = {link: (c, fit.grow_to_cover(c, r, fresh[link][0]) + pad) for link, (c, r) in fitted.items()}
     pairs = fit.self_collision_pairs(chain, grown, ready, clearance=clearance, reach=reach, seed=seed)
     rows = {link: torch.cat([c, r[:, None]], -1).tolist() for link, (c, r) in grown.items()}

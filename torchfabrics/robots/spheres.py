@@ -49,6 +49,7 @@ import numpy as np
 import torch
 import yaml
 from torch import Tensor
+from tqdm import tqdm
 
 from .chain import KinematicChain
 
@@ -238,12 +239,14 @@ def grow_to_cover(centers, radii, points) -> Tensor:
 
 
 def fit_link_spheres(
-    samples: Mapping, margin: float | Mapping[str, float] = 0.02, pad: float = 0.0
+    samples: Mapping, margin: float | Mapping[str, float] = 0.02, pad: float = 0.0, progress: bool = False
 ) -> dict[str, tuple[Tensor, Tensor]]:
     """``fit_spheres`` per link: ``samples`` link name -> (points (N, 3), normals (N, 3)); ``margin``: one for all
-    links or link name -> margin. Returns link name -> (centers (S, 3), radii (S,))."""
+    links or link name -> margin; ``progress``: a bar over the links on a terminal (tqdm). Returns link name ->
+    (centers (S, 3), radii (S,))."""
     margins = margin if isinstance(margin, Mapping) else dict.fromkeys(samples, margin)
-    return {link: fit_spheres(points, normals, margins[link], pad) for link, (points, normals) in samples.items()}
+    bar = tqdm(samples.items(), desc="fitting spheres", unit="link", disable=None if progress else True)
+    return {link: fit_spheres(points, normals, margins[link], pad) for link, (points, normals) in bar}
 
 
 def sphere_gaps_at(chain: KinematicChain, spheres: Mapping, q: Tensor) -> tuple[list[str], Tensor, Tensor]:

@@ -131,9 +131,13 @@ def load_urdf(
     ready=None,
     name: str | None = None,
     package_dirs=None,
+    hold=None,
+    leave_out=(),
 ) -> Robot:
     """A ``Robot`` from a URDF file (``path``: str, PathLike or an ``importlib.resources`` file), with its links'
-    collision (else visual) geometry in ``robot.geometry`` (see ``link_geometry``).
+    collision (else visual) geometry in ``robot.geometry`` (see ``link_geometry``; ``hold``: joints off the chain
+    held at a value instead of swept over their range, e.g. ``{"head_pan_joint": 0.0}``; ``leave_out``: links whose
+    geometry is left out, with what hangs off the chain below them).
 
     ``spheres``: a collision-sphere YAML file (see ``load_spheres``) or ``CollisionSpheres`` (e.g. from
     ``fit_collision_spheres``); ``ready``: the default configuration (n,) (default: the middle of the limits, 0
@@ -147,5 +151,5 @@ def load_urdf(
         serial = pk.build_serial_chain_from_urdf(kinematic_xml(urdf.name, joints), end_link, chain.link_names[0])
     if spheres is not None and not isinstance(spheres, CollisionSpheres):
         spheres = load_spheres(spheres, chain)
-    geometry = link_geometry(urdf, chain, joints)
+    geometry = link_geometry(urdf, chain, joints, hold, leave_out)
     return Robot(chain, end_link, ready, spheres, name or urdf.name, pk_chain=serial, geometry=geometry)
