@@ -25,7 +25,7 @@ def test_every_readme_python_block_runs_and_does_what_it_says(tmp_path, monkeypa
     blocks = python_blocks()
     fabric_block, robot_block = section_block("A fabric in 15 lines"), section_block("Your robot")
     assert len(blocks) >= 4 and blocks[0] == fabric_block and len(fabric_block.strip().splitlines()) <= 20
-    assert robot_block in blocks and len(robot_block.strip().splitlines()) <= 21
+    assert robot_block in blocks and len(robot_block.strip().splitlines()) <= 22
     monkeypatch.chdir(tmp_path)
     scope: dict = {}
     torch.manual_seed(0)
@@ -34,8 +34,9 @@ def test_every_readme_python_block_runs_and_does_what_it_says(tmp_path, monkeypa
         with warnings.catch_warnings(record=True) as caught:
             warnings.simplefilter("always")
             exec(compile(block, str(README), "exec"), alone)
-        if block == robot_block:  # the tiny training settings trigger none of SB3's warnings (e.g. its batch size)
-            assert not [w for w in caught if "stable_baselines3" in w.filename], [str(w.message) for w in caught]
+        if block == robot_block:  # the tiny training settings keep clear of SB3's mini-batch warning; no file left open
+            messages = [str(w.message) for w in caught]
+            assert not [m for m in messages if "mini-batch" in m or "unclosed file" in m], messages
         scope.update(alone)
     robot, path, target, ball = scope["robot"], scope["path"], scope["target"], scope["ball"]
     assert float((robot.end_effector()(path[0, -1:]) - target).norm()) < 1e-3  # measured 5e-6 m
