@@ -13,7 +13,9 @@ One env step of B envs, actions a (B, A) in [-1, 1], is a chain of named parts (
 each returning a named result:
 
     command      -> Command       "potential": target = clamp(goal + target_scale * a, workspace) and the fabric's
-                                  inputs (goal = target, obstacles = the perceived sets); "acceleration":
+                                  inputs (goal = target, obstacles = the perceived sets); "target_gain": the
+                                  same from a[:d], and a[d] sets the attractor's gain, its potential times
+                                  GAIN_RANGE ** a[d] in [1/4, 4] (input ``gain``); "acceleration":
                                   qdd = accel_scale * a (no fabric: the baseline)
     transition   -> Transition    ``substeps`` safe integrator steps of ``dt`` (``torchfabrics.integrate``), each
                                   measured, the moving obstacles advanced by dt per substep (each substep's
@@ -63,6 +65,7 @@ from torchfabrics.integrate import (
     propose,
     safe_step,
 )
+from torchfabrics.presets import gained
 
 from .config import TaskConfig, make_config
 from .rng import Draws, mix
@@ -71,7 +74,8 @@ from .scene import empty as empty_set
 from .scene import features as slot_features
 from .state import Scene, State
 
-ACTION_MODES = ("potential", "acceleration")
+ACTION_MODES = ("potential", "target_gain", "acceleration")
+GAIN_RANGE = 4.0  # "target_gain": the last action a in [-1, 1] scales the attractor's potential by GAIN_RANGE ** a
 REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
 PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
 
@@ -172,7 +176,10 @@ class FabricTask:
         self.safety = Safety()
         self.body = self.setup()
         self.layout = self.scene_layout()
-        self.fabric = self.build_fabric().to(dtype=dtype, device=self.device)
+        fabric = self.build_fabric()
+        if action_mode == "target_gain":  # the goal's potentials scaled by the input gain (B,)
+            fabric = gained(fabric, "gain")
+        self.fabric = fabric.to(dtype=dtype, device=self.device)
 
     # robot and scene (subclasses) ------------------------------------------------------------------
     def setup(self) -> Body:
@@ -246,7 +253,7 @@ class FabricTask:
 
     @property
     def action_dim(self) -> int:
-        return self.dim if self.action_mode == "potential" else self.n
+        return {"potential": self.dim, "target_gain": self.dim + 1}.get(self.action_mode, self.n)
 
     @property
     def obs_dim(self) -> int:
@@ -393,12 +400,15 @@ class FabricTask:
         cfg = self.config
         if self.action_mode == "acceleration":
             return Command(scene.goal, {}, cfg.accel_scale * a)
-        target = torch.maximum(torch.minimum(scene.goal + cfg.target_scale * a, self.workspace_hi), self.workspace_lo)
-        return Command(target, self._inputs(target, scene.obstacles), None)
+        target = scene.goal + cfg.target_scale * a[..., : self.dim]
+        target = torch.maximum(torch.minimum(target, self.workspace_hi), self.workspace_lo)
+        gain = GAIN_RANGE ** a[..., self.dim] if self.action_mode == "target_gain" else None
+        return Command(target, self._inputs(target, scene.obstacles, gain), None)
 
-    def _inputs(self, target: Tensor, obstacles: tuple) -> dict:
+    def _inputs(self, target: Tensor, obstacles: tuple, gain: Tensor | None = None) -> dict:
         perceived = tuple(s for g, s in zip(self.layout, obstacles, strict=True) if g.perceived)
-        return {"goal": target, "obstacles": self.fabric_obstacles(perceived)}
+        inputs = {"goal": target, "obstacles": self.fabric_obstacles(perceived)}
+        return inputs if gain is None else {**inputs, "gain": gain}
 
     def transition(self, state: State, a: Tensor, fast: bool = False) -> Transition:
         """Integrate one env step from ``state`` under actions a (B, A) in [-1, 1].
@@ -424,7 +434,8 @@ class FabricTask:
         for k in range(cfg.substeps):
             sub = command
             if moving and command.accel is None:
-                sub = command._replace(inputs=self._inputs(command.target, now)) if k else command
+                inputs = self._inputs(command.target, now, command.inputs.get("gain"))
+                sub = command._replace(inputs=inputs) if k else command
                 whole = whole & (first.barriers > 0).all(-1)  # an overrun row: the eager step holds it
             q, qd, first, report = self._substep(q, qd, first, sub, fast)
             substeps, rejected = substeps + report.substeps, rejected + report.rejected

@@ -222,6 +222,8 @@ class PlanarArmEnv(FabricEnv):
     | 1 | target y offset: target_y = clip(goal_y + 2 a_1, -0.2, 3.4) | -1 | 1 | 2 m |
 
     a = 0 is the greedy policy. The attractor (eq. 124-125) has k = 10, a = 10, m = 2 / 0.3, a_m = 0.75.
+    ``action_mode="target_gain"``: one more action, the attractor's gain: its potential times 4 ** a[-1] (input
+    ``gain``; ``envs.core``).
     ``action_mode="acceleration"``: ``Box(-1, 1, (3,))``, joint accelerations qdd = 4 a rad/s^2, no fabric.
     Out-of-box actions are clipped and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise
     ValueError.

@@ -157,9 +157,10 @@ class PointMassEnv(FabricEnv):
     | 1 | target y offset a_y: target_y = clip(goal_y + 3 a_y, -3.5, 3.5) | -1 | 1 | 3 m |
 
     a = 0 is the greedy policy (target = goal). The potential is the attractor of eq. 124-125 (k = 5,
-    a = 10, m = 2 / 0.3, a_m = 0.75) on x = q - target. ``action_mode="acceleration"``: the same Box, with
-    qdd = 4 a m/s^2 and no fabric (the baseline; nothing prevents violations). Out-of-box actions are
-    clipped to [-1, 1] and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise ValueError.
+    a = 10, m = 2 / 0.3, a_m = 0.75) on x = q - target. ``action_mode="target_gain"``: one more action, the
+    attractor's gain: its potential times 4 ** a[-1] (input ``gain``; ``envs.core``). ``action_mode="acceleration"``:
+    the same Box, with qdd = 4 a m/s^2 and no fabric (the baseline; nothing prevents violations). Out-of-box actions
+    are clipped to [-1, 1] and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise ValueError.
 
     ## Observation Space
 

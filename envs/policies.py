@@ -18,7 +18,7 @@ from .state import State
 
 
 def greedy(task: FabricTask, state: State, gen: torch.Generator | None = None) -> Tensor:
-    """Target = goal (action 0) in "potential" mode."""
+    """Target = goal (action 0) in "potential" mode; and gain 1 (action 0) in "target_gain" mode."""
     return torch.zeros(state.q.shape[0], task.action_dim, dtype=task.dtype, device=task.device)
 
 
@@ -83,9 +83,11 @@ def adversarial_targets(task: FabricTask, state: State) -> Tensor:
     return torch.stack([nearest, corner, ee + 10 * (ee - nearest)], 1)
 
 
-def target_action(task: FabricTask, state: State, target: Tensor) -> Tensor:
-    """The potential-mode action (B, d) that sets ``target`` (B, d) (clipped to the action box)."""
-    return ((target - state.scene.goal) / task.config.target_scale).clamp(-1.0, 1.0)
+def target_action(task: FabricTask, state: State, target: Tensor, gain: float = 1.0) -> Tensor:
+    """The action (B, A) that sets ``target`` (B, d) (clipped to the action box); in "target_gain" mode with the
+    gain action ``gain`` in [-1, 1] (1: the strongest pull)."""
+    a = ((target - state.scene.goal) / task.config.target_scale).clamp(-1.0, 1.0)
+    return a if task.action_mode != "target_gain" else torch.cat([a, torch.full_like(a[:, :1], gain)], -1)
 
 
 class Adversary:
@@ -104,7 +106,7 @@ class Adversary:
         switch = self.always | (torch.rand(B, generator=self.gen) < 0.1)
         self.plan = torch.where(switch, torch.randint(0, 5, (B,), generator=self.gen), self.plan)
         targets = adversarial_targets(task, state)[torch.arange(B), self.plan.clamp(max=2)]
-        if task.action_mode == "potential":
+        if task.action_mode != "acceleration":  # the target there (in target_gain mode pulled as hard as allowed)
             aimed = target_action(task, state, targets)
         else:  # push the end effector (or the configuration, for a point) toward the target
             aimed = torch.sign(targets - task.end_effector(state.q))

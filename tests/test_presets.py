@@ -19,6 +19,7 @@ from torchfabrics.presets import (
     PlanarArmFabric,
     PointMassFabric,
     ReachingFabric,
+    gained,
     panda_fabric,
     planar_arm_fabric,
     point_mass_fabric,
@@ -49,6 +50,26 @@ def test_point_mass_preset_is_the_sec_10_3_fabric():
     # rest barriers on limits and obstacles, no speed control, a per-call gain on the attractor
     variant = point_mass_fabric(PointMassFabric(rest_barrier=0.4, speed=None), gain_input="gain")
     assert len(variant.forcing) == 3 and variant.speed is None and variant.inputs == ("gain", "goal", "obstacles")
+
+
+def test_gained_scales_the_goals_potentials_by_the_input_gain():
+    """``gained``: the attractor's force and potential times g (the rest barriers' not), so g = 1 is the fabric
+    itself bit for bit; the same modules; a fabric without a forcing term on the goal raises."""
+    fabric = point_mass_fabric(PointMassFabric(rest_barrier=0.4, speed=None)).double()
+    scaled = gained(fabric)
+    assert scaled.inputs == ("gain", "goal", "obstacles") and scaled.leaves[0] is fabric.leaves[0]
+    assert [t.gain_input for t in scaled.forcing] == ["gain", None, None]  # the attractor; not the rest barriers
+    q, qd = torch.tensor([[1.0, 2.0], [-1.5, 0.5]], dtype=D), torch.tensor([[0.5, -0.5], [0.0, 0.2]], dtype=D)
+    inputs = {"goal": torch.zeros(2, 2, dtype=D), "obstacles": Spheres(torch.zeros(2, 1, 2, dtype=D),
+                                                                       torch.full((2, 1), 0.5, dtype=D))}  # fmt: skip
+    base, info = fabric(q, qd, return_info=True, **inputs)
+    one, info_one = scaled(q, qd, return_info=True, gain=torch.ones(2, dtype=D), **inputs)
+    assert torch.equal(one, base) and torch.equal(info_one.potential, info.potential)
+    _, three = scaled(q, qd, return_info=True, gain=torch.full((2,), 3.0, dtype=D), **inputs)
+    rest = sum(t.terms(tf.maps.Context(q, qd, inputs), True).potential for t in fabric.forcing[1:])
+    torch.testing.assert_close(three.potential - rest, 3 * (info.potential - rest), rtol=1e-14, atol=0)
+    with pytest.raises(ValueError, match="no forcing term on the 'goal' input"):
+        gained(tf.Fabric([tf.components.BaseInertia()], [], tf.Damping(minimum=1.0, gain=0.0)))
 
 
 @pytest.mark.parametrize("task_class", [PointMassTask, PlanarArmTask, PandaReachTask, ReachTask])

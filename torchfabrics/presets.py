@@ -288,6 +288,21 @@ def rest_barriers(leaves: list[BarrierLeaf], a1: float) -> list[Forcing]:
     return [RestBarrier(leaf, a1) for leaf in leaves]
 
 
+def gained(fabric: Fabric, gain_input: str = "gain", goal_input: str = "goal") -> Fabric:
+    """``fabric`` (the same modules) with every forcing term whose map takes ``goal_input`` (the attractors) scaled
+    by a per-call input ``gain_input`` g (B,) >= 0 (``Forcing``'s ``gain_input``): an agent sets how hard the goal
+    pulls as well as where. The theorems hold for every g >= 0 (a bounded g keeps the potential finite)."""
+    forcing = [
+        Forcing(t.map, t.potential, gain_input=gain_input)
+        if goal_input in t.map.inputs and t.gain_input is None and type(t) is Forcing
+        else t
+        for t in fabric.forcing
+    ]
+    if all(a is b for a, b in zip(forcing, fabric.forcing, strict=True)):
+        raise ValueError(f"fabric has no forcing term on the {goal_input!r} input to scale")
+    return Fabric(list(fabric.leaves), forcing, fabric.damping, fabric.speed)
+
+
 def _damping(config, goal: TaskMap) -> Damping:
     """Damping switched by the distance to the goal (eq. 118, 126) from a preset's damping fields."""
     c = config

@@ -53,8 +53,9 @@ def _check_policy(policy: Policy | str, env_kwargs: dict[str, Any]) -> None:
     if isinstance(policy, str):
         if policy != GREEDY:
             raise ValueError(f"policy must be an SB3 model, an RLlibPolicy or {GREEDY!r}; got {policy!r}")
-        if env_kwargs.get("action_mode", "potential") != "potential":
-            raise ValueError("the greedy policy (action 0 = target at the goal) needs action_mode='potential'")
+        if env_kwargs.get("action_mode", "potential") == "acceleration":
+            raise ValueError("the greedy policy (action 0 = target at the goal) needs a fabric action mode, not "
+                             "action_mode='acceleration'")  # fmt: skip
     elif not callable(getattr(policy, "predict", None)):
         raise TypeError(f"policy must be an SB3 model, an RLlibPolicy or {GREEDY!r}; got {type(policy).__name__}")
 

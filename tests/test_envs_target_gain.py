@@ -1,0 +1,53 @@
+"""The "target_gain" action mode: the agent sets the attractor's target and how hard it pulls (the goal's potential
+times GAIN_RANGE ** a in [1/4, 4], ``presets.gained``). With the gain action at 0 it is the potential mode exactly; a
+stronger pull gets closer sooner; under the guarantee harness (its adversary pulling as hard as allowed toward
+targets inside obstacles and past the limits) no action crosses a limit or enters an obstacle."""
+
+import gymnasium as gym
+import numpy as np
+import pytest
+from gymnasium.utils.env_checker import check_env
+
+import torchfabrics.envs as tfe
+from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv, ReachVectorEnv
+from torchfabrics.envs.core import GAIN_RANGE
+from torchfabrics.envs.harness import stress
+from torchfabrics.envs.policies import mixed
+
+IDS = sorted(tfe.ENVS)
+
+
+@pytest.mark.parametrize("env_id", IDS)
+def test_gain_zero_is_the_potential_mode_and_a_stronger_pull_gets_closer_sooner(env_id):
+    potential, gained = gym.make(env_id), gym.make(env_id, action_mode="target_gain")
+    assert gained.action_space.shape == (potential.action_space.shape[0] + 1,) and GAIN_RANGE == 4.0
+    assert "gain" in gained.unwrapped.task.fabric.inputs and "gain" not in potential.unwrapped.task.fabric.inputs
+    check_env(gained.unwrapped, skip_render_check=True)
+    rng = np.random.default_rng(0)
+    potential.reset(seed=4)
+    gained.reset(seed=4)
+    for _ in range(8):  # gain action 0: the potential scaled by 4 ** 0 = 1, the same steps bit for bit
+        a = rng.uniform(-1, 1, potential.action_space.shape).astype(np.float32)
+        first, second = potential.step(a), gained.step(np.append(a, 0.0).astype(np.float32))
+        assert np.array_equal(first[0], second[0]) and first[1] == second[1]
+    distances = []
+    for gain in (-1.0, 1.0):  # the target at the goal, pulled at 1/4 and at 4 times the attractor's gain
+        gained.reset(seed=3)
+        action = np.zeros(gained.action_space.shape, dtype=np.float32)
+        action[-1] = gain
+        for _ in range(10):
+            *_, info = gained.step(action)
+        distances.append(float(info["distance"]))
+    assert distances[1] < 0.9 * distances[0], distances
+
+
+# (vector env, num_envs, vector steps): 2.5-3e4 env steps each
+CASES = [(PointMassVectorEnv, 512, 60), (PlanarArmVectorEnv, 256, 100), (PandaReachVectorEnv, 256, 100),
+         (ReachVectorEnv, 256, 100)]  # fmt: skip
+
+
+@pytest.mark.parametrize(("env_class", "num_envs", "steps"), CASES, ids=lambda v: getattr(v, "__name__", str(v)))
+def test_no_action_violates_in_target_gain_mode(env_class, num_envs, steps):
+    result = stress(env_class(num_envs=num_envs, action_mode="target_gain"), mixed(num_envs, seed=1), steps, seed=3)
+    assert result.steps >= 25_000 and result.raises == result.violations == 0
+    assert result.min_clearance > 0 and result.min_limit_margin > 0  # measured: every substep stayed inside
