@@ -16,6 +16,7 @@ from matplotlib.figure import Figure
 from matplotlib.patches import Circle, Polygon, Rectangle
 
 from torchfabrics.components import Boxes, Capsules, Planes, Points, Spheres
+from torchfabrics.robots.figure import unit_sphere
 
 SIZE_PX, DPI = 400, 100
 GRAY, CLOUD = "tab:gray", "tab:orange"
@@ -62,8 +63,7 @@ def draw_scene_3d(ax, task, state, index: int, trails=()) -> None:
     ax.plot(*arm.T, "-o", color="tab:blue", lw=3, markersize=4)
     radii = task.point_radii()
     if radii is not None:  # the body's collision spheres
-        u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 9), np.linspace(0, np.pi, 5))
-        unit = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])  # (3, 5, 9)
+        unit = unit_sphere(9, 5)
         body = task.body_points(state.q[index : index + 1])[0].detach().cpu().numpy()  # (P, 3)
         for c, r in zip(body, radii.detach().cpu().numpy().reshape(-1), strict=True):
             ax.plot_surface(*(c[:, None, None] + r * unit), color="tab:blue", alpha=0.15, linewidth=0)
@@ -154,8 +154,7 @@ def _draw_2d(ax, kind, o: dict, lo, hi, sensed: bool) -> None:
 def _draw_3d(ax, kind, o: dict, lo, hi, sensed: bool) -> None:
     from mpl_toolkits.mplot3d.art3d import Poly3DCollection
 
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 16), np.linspace(0, np.pi, 9))
-    unit = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])  # (3, 9, 16)
+    unit = unit_sphere(16, 9)
     if kind is Spheres:
         ax.plot_surface(*(o["centers"][:, None, None] + o["radii"] * unit), color=GRAY, alpha=0.5, linewidth=0)
     elif kind is Points:

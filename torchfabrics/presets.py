@@ -149,18 +149,17 @@ PandaFabric = ReachingFabric  # the Panda's constants: ReachingFabric's defaults
 def point_mass_fabric(config: PointMassFabric = PointMassFabric(), gain_input: str | None = None) -> Fabric:
     """Base inertia, barriers on the 4 coordinate limits and on the input circles, an attractor on q - goal,
     damping switched by the goal distance and speed control (n = 2). ``gain_input``: the name of a per-call input
-    g (B,) that scales the attractor's potential (``Forcing``)."""
+    g (B,) that scales the attractor's potential (``gained``)."""
     c = config
     goal = GoalOffset()
     leaf, forcing = attractor(goal, k=c.attractor_gain, m_lo=c.attractor_far_weight)
-    if gain_input is not None:
-        forcing = Forcing(forcing.map, forcing.potential, gain_input=gain_input)
     barrier = {"gain": c.barrier_gain, "lam": c.barrier_lam}
     limits = JointLimits([-c.limit] * 2, [c.limit] * 2, **barrier)
     obstacles = ObstacleAvoidance(dim=2, **barrier)
     forcing = [forcing, *rest_barriers([limits, obstacles], c.rest_barrier)]
     speed = None if c.speed is None else SpeedControl(speed=c.speed)
-    return Fabric([BaseInertia(), limits, obstacles, leaf], forcing, _damping(c, goal), speed)
+    fabric = Fabric([BaseInertia(), limits, obstacles, leaf], forcing, _damping(c, goal), speed)
+    return fabric if gain_input is None else gained(fabric, gain_input)
 
 
 def planar_arm_fabric(

@@ -20,6 +20,12 @@ COLORS = ("tab:blue", "tab:orange", "tab:green", "tab:red", "tab:purple", "tab:b
 DOTS = 400  # surface samples drawn per link
 
 
+def unit_sphere(meridians: int, parallels: int) -> np.ndarray:
+    """Points (3, parallels, meridians) on the unit sphere, a grid for ``plot_surface(*(center + r * grid))``."""
+    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, meridians), np.linspace(0, np.pi, parallels))
+    return np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])
+
+
 def _configuration(robot: Robot, q) -> torch.Tensor:
     q = robot.ready if q is None else torch.as_tensor(q, dtype=torch.float64).flatten()
     if q.shape != (robot.n,):
@@ -35,8 +41,7 @@ def draw_spheres(ax, robot: Robot, q=None, surface: bool = True, alpha: float = 
         raise ValueError(f"robot {robot.name!r} has no collision spheres (fit_collision_spheres, or spheres=)")
     q = _configuration(robot, q)
     centers = robot.collision_points()(q).view(-1, 3).numpy()
-    u, v = np.meshgrid(np.linspace(0, 2 * np.pi, 13), np.linspace(0, np.pi, 7))
-    unit = np.stack([np.cos(u) * np.sin(v), np.sin(u) * np.sin(v), np.cos(v)])  # (3, 7, 13)
+    unit = unit_sphere(13, 7)
     links = list(dict.fromkeys(s.links))
     color = {link: COLORS[k % len(COLORS)] for k, link in enumerate(links)}
     for c, r, link in zip(centers, s.radii.tolist(), s.links, strict=True):
