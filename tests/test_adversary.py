@@ -65,12 +65,13 @@ def random_config(task_class, gen: torch.Generator) -> dict:
 @pytest.mark.parametrize("task_class", [PointMassTask, PlanarArmTask], ids=["PointMass", "PlanarArm"])
 def test_random_valid_configs_and_near_boundary_starts_never_violate(task_class):
     """3 random configs (any integrator, dt up to the documented maximum 0.1, damping down to the paper's 0.01, gains
-    up to 20, no rest barrier in 30 %), each with 32 starts near a limit under the mixed adversary for 25 steps
-    (longer runs per documented option: ``python -m bench.bench_safety``)."""
+    up to 20, no rest barrier in 30 %; the second in target_gain mode), each with 32 starts near a limit under the
+    mixed adversary for 25 steps (longer runs per documented option: ``python -m bench.bench_safety``)."""
     gen = torch.Generator().manual_seed(7)
     for trial in range(3):
         config = random_config(task_class, gen)
-        task = task_class(**config)
+        mode = ("potential", "target_gain")[trial % 2]  # the agent setting the gain too, in the middle trial
+        task = task_class(action_mode=mode, **config)
         keys = torch.arange(32) + 1000 * trial
         q, _ = near_boundary_starts(task, keys, gen)
         state, _ = task.reset(keys, options={"q": q})
@@ -78,8 +79,8 @@ def test_random_valid_configs_and_near_boundary_starts_never_violate(task_class)
         policy = mixed(32, seed=trial)
         for _ in range(25):
             state, _, _, _, info = task.step(state, policy(task, state))
-            assert not bool((info["collision"] | info["joint_limit_violation"]).any()), config
-            assert bool(torch.isfinite(state.q).all() and torch.isfinite(state.qd).all()), config
+            assert not bool((info["collision"] | info["joint_limit_violation"]).any()), (mode, config)
+            assert bool(torch.isfinite(state.q).all() and torch.isfinite(state.qd).all()), (mode, config)
         assert math.isfinite(float(info["energy"].max()))
 
 

@@ -32,13 +32,17 @@ def test_the_same_harness_violates_in_acceleration_mode(env_class, num_envs, ste
     assert result.min_clearance < 0 or result.min_limit_margin < 0
 
 
-@pytest.mark.parametrize("env_class", [PointMassVectorEnv, PlanarArmVectorEnv], ids=["PointMass", "PlanarArm"])
-def test_a_held_action_comes_to_rest(env_class):
-    """Random fixed targets (traps included) held for 40 s: the fabric converges (Prop. 8.1)."""
+HELD = [(PointMassVectorEnv, "potential"), (PlanarArmVectorEnv, "potential"), (PointMassVectorEnv, "target_gain")]
+
+
+@pytest.mark.parametrize(("env_class", "mode"), HELD, ids=["PointMass", "PlanarArm", "PointMass-target_gain"])
+def test_a_held_action_comes_to_rest(env_class, mode):
+    """Random fixed targets (traps included; in target_gain mode with random fixed gains in [1/4, 4]) held for 40 s:
+    the fabric converges (Prop. 8.1)."""
     num_envs = 64
-    env = env_class(num_envs=num_envs, max_episode_steps=10_000)
+    env = env_class(num_envs=num_envs, max_episode_steps=10_000, action_mode=mode)
     env.reset(seed=5)
-    action = np.random.default_rng(0).uniform(-1, 1, (num_envs, 2))
+    action = np.random.default_rng(0).uniform(-1, 1, (num_envs, env.task.action_dim))
     energies, speeds, ended = [], [], np.zeros(num_envs, bool)
     for _ in range(400):
         _, _, terminated, _, info = env.step(action)
