@@ -255,7 +255,34 @@ SCENES = {  # the env scene options the harness runs (PandaReach-v0 and Reach-v0
 }
 
 
-def harness_scenes(envs: int = 256, steps: int = 400) -> None:
+def unseen_by_the_camera(task):
+    """For ``stress``'s ``unseen``: (B,) bool, whether a static point-cloud scene's collision touched only surfaces
+    its camera does not see (``envs.scene.visible``: outside the cone, or behind a seen surface): each link sphere
+    inside a true shape, the point of that shape's surface nearest its center."""
+    from torchfabrics.envs.scene import gaps, visible
+
+    c, U = task.config, task.unit
+    camera, target = (torch.tensor(v, dtype=task.dtype) * U for v in (c.camera, c.camera_target))
+
+    def unseen(state, info) -> torch.Tensor:
+        rows = torch.nonzero(torch.as_tensor(info["collision"])).flatten()
+        out = torch.zeros(len(info["collision"]), dtype=torch.bool)
+        true = [tf.tree.take(s, rows) for s in task.sets(state.scene, "measured")]
+        centers = task.body_points(torch.as_tensor(info["q"], dtype=task.dtype)[rows]).requires_grad_(True)
+        g = gaps(true, centers, None, task.body.fixed)  # (R, P, K): the centers' signed distances
+        d = g.amin(-1)
+        (normal,) = torch.autograd.grad(torch.where(torch.isfinite(d), d, 0.0).sum(), centers)
+        d, centers = d.detach(), centers.detach()
+        inside = d < task.sphere_radii  # (R, P): the spheres in a true shape
+        surface = centers - d[..., None] * normal  # the nearest surface points
+        seen = visible(true, camera, target, c.camera_fov, surface)  # (R, P)
+        out[rows] = ~(seen & inside).any(-1)
+        return out
+
+    return unseen
+
+
+def harness_scenes(envs: int = 256, steps: int = 400, only: str = "") -> None:
     """The guarantee harness (``envs.harness.stress``: uniform, bang-bang and adversarial actions, autoreset) on
     each scene of PandaReach-v0 and Reach-v0 (the UR5-like arm): violations of the true geometry (link spheres, which
     cover the links, against the exact shapes; with a point cloud the fabric sees only the points: a 16th of the
@@ -265,16 +292,19 @@ def harness_scenes(envs: int = 256, steps: int = 400) -> None:
     from torchfabrics.envs.harness import stress
     from torchfabrics.envs.policies import mixed
 
-    print("\n| env | scene | env steps | violations / raises | struck | min clearance (mm) | max joint speed "
-          "(rad/s) | time (s) |")
+    print("\n| env | scene | env steps | violations (of unseen surfaces) / raises | struck | min clearance (mm) "
+          "| max joint speed (rad/s) | time (s) |")
     print("|---|---|---:|---:|---:|---:|---:|---:|")
     for name, env_class in (("PandaReach-v0", PandaReachVectorEnv), ("Reach-v0 (UR5-like)", ReachVectorEnv)):
         for scene, options in SCENES.items():
+            if only not in scene:
+                continue
             start = time.perf_counter()
             n, t = (envs // 4, steps // 4) if "point_cloud" in options else (envs, steps)  # a cloud costs ~20x
             env = env_class(num_envs=n, **options)
-            r = stress(env, mixed(n, seed=1), t, seed=3)
-            cells = [name, scene, f"{r.steps:,}", f"{r.violations} / {r.raises}", r.struck,
+            unseen = unseen_by_the_camera(env.task) if "point_cloud" in options else None
+            r = stress(env, mixed(n, seed=1), t, seed=3, unseen=unseen)
+            cells = [name, scene, f"{r.steps:,}", f"{r.violations} ({r.unseen}) / {r.raises}", r.struck,
                      f"{1e3 * r.min_clearance:.1f}", f"{r.max_speed:.1f}", f"{time.perf_counter() - start:.0f}"]
             print("| " + " | ".join(map(str, cells)) + " |", flush=True)
 
@@ -288,6 +318,7 @@ def main() -> None:
     parser.add_argument("--batch", type=int, default=1024)
     parser.add_argument("--no-compile", action="store_true")
     parser.add_argument("--sections", nargs="+", choices=SECTIONS, default=SECTIONS, help="which tables (all)")
+    parser.add_argument("--scenes", default="", help="harness: only the scenes whose name holds this")
     args = parser.parse_args()
     torch.set_num_threads(1)
     run = {
@@ -295,7 +326,7 @@ def main() -> None:
         "activation": activation_choice,
         "moving": lambda: moving_obstacles(args.cases),
         "goal": moving_goal,
-        "harness": harness_scenes,
+        "harness": lambda: harness_scenes(only=args.scenes),
     }
     for name in args.sections:
         run[name]()

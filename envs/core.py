@@ -349,12 +349,26 @@ class FabricTask:
                     depth = -float(self.clearance(q, Scene(scene.goal, sets))[0])
                     if depth >= 0 and -depth < alone:
                         parts.append(f"the body is {depth:.4g} m inside {g.name}[{k}]")
+        sensed = float(self._sensed_clearance(q, scene)[0])
+        if sensed <= 0:
+            parts.append(
+                f"the body is {-sensed:.4g} m inside the sensed obstacles (an inflated point cloud: a denser one, "
+                "more points, is inflated less)"
+            )
         return "; ".join(parts) or "its clearance or limit margin is not positive"
 
     def _colliding(self, q: Tensor, scene: Scene) -> Tensor:
-        """(B,) bool: starts outside the limits or not collision free."""
+        """(B,) bool: starts outside the limits or not collision free, or inside what the fabric is given in place
+        of the physical obstacles (a sensed group: an inflated point cloud)."""
         m = self.measure(q, scene)
-        return ~((m.limit_margin > 0) & (m.clearance > 0))
+        return ~((m.limit_margin > 0) & (m.clearance > 0) & (self._sensed_clearance(q, scene) > 0))
+
+    def _sensed_clearance(self, q: Tensor, scene: Scene) -> Tensor:
+        """Smallest signed surface distance (B,) of the body points to the sensed groups (+inf with none)."""
+        sensed = tuple(s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.perceived and not g.measured)
+        if not sensed:
+            return torch.full(q.shape[:1], torch.inf, dtype=q.dtype, device=q.device)
+        return smallest(gaps(sensed, self.body_points(q), self.point_radii(), self.fixed_points()))
 
     def settle(self, scene: Scene, q: Tensor) -> Scene:
         """``scene`` made ready for the next step from the robot's configurations q (B, n): every moving physical group

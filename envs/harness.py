@@ -31,18 +31,22 @@ class StressResult:
     max_substeps: int = 0  # the most integration steps one env step took
     rejected: int = 0  # proposals the safe step rejected (each cost a fabric evaluation, as an accepted one)
     stalled: int = 0  # env steps in which a row was braked to rest (the safe step could not advance it)
+    unseen: int = 0  # violating steps that ``stress``'s ``unseen`` said touched only what the fabric was not shown
 
 
-def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0) -> StressResult:
+def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0, unseen=None) -> StressResult:
     """Run ``steps`` vector steps of ``policy(task, state) -> actions`` on ``env`` (autoreset on).
 
     A ``ValueError`` from the fabric's barrier maps (a substep left the limits or entered an obstacle) is a
-    violation: it is counted in ``raises`` and every sub-env is reset with a fresh seed.
+    violation: it is counted in ``raises`` and every sub-env is reset with a fresh seed. ``unseen(state, info)``
+    (optional; the state before the step) gives (B,) bool: which collisions touched only what the fabric was not
+    shown (a surface no camera saw); they are counted in ``violations`` and ``unseen`` too.
     """
     result = StressResult()
     env.reset(seed=seed)
     for t in range(steps):
-        actions = policy(env.task, env.state)
+        before = env.state
+        actions = policy(env.task, before)
         try:
             _, _, terminated, truncated, info = env.step(actions.cpu().numpy())
         except ValueError:
@@ -51,6 +55,8 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0) -> StressRes
             continue
         result.steps += env.num_envs
         result.violations += int((info["collision"] | info["joint_limit_violation"]).sum())
+        if unseen is not None and bool(info["collision"].any()):
+            result.unseen += int((np.asarray(unseen(before, info)) & info["collision"]).sum())
         result.struck += int(info["struck"].sum())
         result.min_clearance = min(result.min_clearance, float(info["min_clearance"].min()))
         result.min_limit_margin = min(result.min_limit_margin, float(info["limit_margin"].min()))

@@ -222,8 +222,9 @@ class PandaReachEnv(FabricEnv):
     | moving | ``moving=M`` | M x 8: center (3), radius / ``moving_radius[1]``, velocity / ``moving_speed``, active |
     | cloud | ``point_cloud=N`` | N x 5 (x 8 with moving spheres: + velocity): point (3), radius (0), active |
 
-    With ``point_cloud`` the spheres, table, shelf and moving groups are the true scene only (measured, not observed,
-    not given to the fabric): obs_dim = 23 + 5 N (8 N). E.g. ``table="box", shelf=True``: 63 + 13 + 78 = 154.
+    With ``point_cloud`` the spheres, shelf and moving groups are the true scene only (measured, not observed, not
+    given to the fabric; the table stays exact): obs_dim = 23 + 5 N (8 N) + the table's. E.g. ``table="box",
+    shelf=True``: 63 + 13 + 78 = 154.
 
     ## Rewards
 
@@ -249,7 +250,9 @@ class PandaReachEnv(FabricEnv):
     box above the table: a velocity component that would carry a center out within the next step turns inward, so
     within a step each moves on the straight line the fabric predicts; obstacles pass through each other);
     ``point_cloud`` (N rays of a depth camera at ``camera`` looking at ``camera_target``, traced to the true
-    surfaces, cropped to the workspace box, the base filtered out; recomputed every step with moving spheres).
+    surfaces, cropped to the workspace box, the table's points and the base filtered out, each point inflated so that
+    a link sphere kept off the points is kept off the seen surface between them; recomputed every step with moving
+    spheres; what the camera does not see, the fabric does not avoid).
 
     ## Episode End
 

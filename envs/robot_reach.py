@@ -7,7 +7,8 @@ Scene options (``RobotReachConfig``; all off by default: today's scenes, lengths
 Panda and reaches R for Reach-v0): a ``table`` under the workspace (the robot's base stands on it: its base spheres
 are fixed, so neither the fabric nor the clearance counts them against static sets), a ``shelf`` of boxes whose
 compartments hold the goals, ``moving`` spheres crossing the workspace (bouncing off its box) and a depth camera's
-``point_cloud`` in place of the exact shapes. The slot groups, in observation order (``scene_layout``): spheres,
+``point_cloud`` in place of the exact shapes (but the table's: the robot's work cell is known, the cloud holds what
+is on it). The slot groups, in observation order (``scene_layout``): spheres,
 table, shelf, moving, cloud (those present).
 """
 
@@ -29,13 +30,14 @@ from torchfabrics.robots import Robot
 
 from .config import TaskConfig, preset_config
 from .core import Body, FabricTask
-from .scene import Slots, capture, fill, gaps, smallest, span, sphere_gap, yaw_rotations
+from .scene import Slots, capture, fill, gaps, smallest, smallest_over_slots, span, sphere_gap, yaw_rotations
 from .state import Scene
 
 TABLES = ("", "plane", "box")
 SELF_FILTER = 0.01  # U: cloud points within the base's spheres + this are the robot's own (filtered out)
 TABLE_GAP = 0.03  # U: the default table top lies this far below the lowest sphere joint 1 moves (if below 0)
 CAPTURE_ITERATIONS = 32  # sphere-tracing steps per ray (measured: 99.4 % of the rays agree with 256 steps)
+CAPTURE_TOLERANCE = 1e-3  # m: a ray ending this near a surface hit it
 MOVING_CANDIDATES = 4  # positions drawn per moving sphere (the first clear of the start and the goal is taken)
 
 
@@ -230,16 +232,16 @@ class RobotReachTask(FabricTask):
         spheres, radius / ``max_radius``), ``table`` (1 plane or box, lengths / the largest half extent of the
         workspace), ``shelf`` (``shelf_levels`` + 4 boxes, lengths / half the shelf's largest size), ``moving``
         (``moving`` spheres, radius / the largest radius, velocity / ``moving_speed``; they bounce in the workspace
-        box above the table) and ``cloud`` (``point_cloud`` points, sensed: then the other groups are the true scene,
-        measured only)."""
+        box above the table) and ``cloud`` (``point_cloud`` points, sensed: then the other groups but the table are
+        the true scene, measured only; the table, the robot's known work cell, stays exact)."""
         c, U, b = self.config, self.unit, self.body
         role = "true" if c.point_cloud else "both"
         half = 0.5 * (b.workspace_hi - b.workspace_lo)
         groups = [Slots("spheres", Spheres, self.num_obstacles, role=role, scale=b.max_radius)]
         if c.table == "plane":
-            groups.append(Slots("table", Planes, 1, role=role, scale=float(half.max())))
+            groups.append(Slots("table", Planes, 1, scale=float(half.max())))
         elif c.table == "box":
-            groups.append(Slots("table", Boxes, 1, role=role, scale=float(half.max())))
+            groups.append(Slots("table", Boxes, 1, scale=float(half.max())))
         if c.shelf:
             groups.append(Slots("shelf", Boxes, c.shelf_levels + 4, role=role, scale=0.5 * max(c.shelf_size) * U))
         speed = max(c.moving_speed * U, 1e-6)
@@ -363,22 +365,30 @@ class RobotReachTask(FabricTask):
 
     def sense(self, scene: Scene, q: Tensor) -> Scene:
         """With ``point_cloud``: the cloud recomputed from the true scene (``scene.capture`` from ``camera``; moving
-        scenes every step, with the velocities of the obstacles hit), cropped to the workspace box, the robot's base
-        filtered out (points within its spheres + ``SELF_FILTER``; the other links never touch a true surface), each
-        point inflated for the robot's smallest sphere (``capture``) but never into the robot at q (B, n): a radius
-        is at most the point's clearance to the moving link spheres less ``SELF_FILTER`` (the robot in the depth
-        image: it is not an obstacle)."""
+        scenes every step, with the velocities of the obstacles hit), cropped to the workspace box, the points on
+        shapes the fabric is given exactly (the table) left out, the robot's base filtered out (points within its
+        spheres + ``SELF_FILTER``; the other links never touch a true surface), each point inflated for the robot's
+        smallest sphere (``capture``). A point on a moving obstacle is never inflated into the robot at q (B, n): its
+        radius is at most its clearance to the moving link spheres less ``SELF_FILTER`` (the obstacle reaching the
+        robot is *struck*, not a collision). A point on a static shape keeps its radius whatever q is (a radius that
+        shrank as the robot came near would let the body sink between the points): a start inside the inflated
+        cloud is drawn again (``FabricTask.reset``)."""
         c = self.config
         if not c.point_cloud:
             return scene
         U, kw = self.unit, {"dtype": self.dtype, "device": self.device}
         camera, target = torch.tensor(c.camera, **kw) * U, torch.tensor(c.camera_target, **kw) * U
         true = [s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.measured]
+        known = [s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.measured and g.perceived]
         far = 2 * self.diagonal
         body = float(self.sphere_radii.min())  # inflated for the robot's smallest sphere
-        cloud = capture(true, camera, target, c.point_cloud, c.camera_fov, far, CAPTURE_ITERATIONS, body_radius=body)
+        cloud = capture(
+            true, camera, target, c.point_cloud, c.camera_fov, far, CAPTURE_ITERATIONS, CAPTURE_TOLERANCE, body
+        )
         p = cloud.points
         keep = cloud.active & ((p >= self.workspace_lo) & (p <= self.workspace_hi)).all(-1)  # cropped to the box
+        if known:  # the known shapes are given exactly: their points are left out
+            keep &= smallest_over_slots(known, p) >= CAPTURE_TOLERANCE
         if self.body.fixed is not None:  # the robot filtered out of the depth image: its base (the rest moves clear)
             base = self.body_points(self.ready[None])[:, self.body.fixed]  # (1, F, 3)
             radii = self.sphere_radii[self.body.fixed] + SELF_FILTER * U
@@ -389,7 +399,9 @@ class RobotReachTask(FabricTask):
         if self.body.fixed is not None:
             moves = ~self.body.fixed
         room = (torch.cdist(p, body[:, moves]) - self.sphere_radii[moves]).amin(-1) - SELF_FILTER * U  # (B, N)
-        radii = torch.minimum(cloud.radii, room.clamp_min(0.0)) * keep
+        moving = [s for s in true if s.moving]
+        on_moving = smallest_over_slots(moving, p) < CAPTURE_TOLERANCE if moving else torch.zeros_like(keep)
+        radii = torch.where(on_moving, torch.minimum(cloud.radii, room.clamp_min(0.0)), cloud.radii) * keep
         cloud = tree.rebuild(cloud, mask=keep, points=p * keep[..., None], radii=radii, velocities=velocities)
         sets = [cloud if g.role == "sensed" else s for g, s in zip(self.layout, scene.obstacles, strict=True)]
         return Scene(scene.goal, tuple(sets))

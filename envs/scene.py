@@ -198,6 +198,9 @@ def yaw_rotations(yaw: Tensor) -> Tensor:
     return torch.stack([c, -s, zero, s, c, zero, zero, zero, one], -1).view(*yaw.shape, 3, 3)
 
 
+COVER = 1.1  # the rays' covering radius over their spacing (measured on the spiral: <= 0.77 inside, <= 1.05 at its rim)
+
+
 def capture(
     sets,
     camera: Tensor,
@@ -214,11 +217,14 @@ def capture(
     the first surface by sphere tracing on the exact signed distances (the protocol's: 1-Lipschitz, so a step of the
     distance never crosses a surface), ``iterations`` steps; a ray that hits nothing within ``far`` (m) is an empty
     slot. Returns ``Points`` (B, count, 3) with radii and, where a set moves, the velocity of the obstacle hit (None if
-    no set moves). The radii inflate the cloud for a body of spheres of radius >= ``body_radius`` (m; 0: bare
-    points): a sphere of radius rho resting on points s apart (the rays' spacing where they hit, over the cosine of
-    the incidence, at most 3x) sinks rho - sqrt(rho^2 - s^2 / 2) between them, so each point gets that radius (rho
-    where s > sqrt(2) rho): a body kept out of the balls is kept out of the surface between the points, as the usual
-    inflation of a depth image does. The robot is not in the cloud (filtered out of the depth image, as usual)."""
+    no set moves). The radii inflate the cloud for a body of spheres of radius >= ``body_radius`` (m; 0: a point):
+    every point of the seen surface lies within h = ``COVER`` s of a sample, s the rays' spacing where they hit over
+    the cosine of the incidence (at most 3x), so a sphere of radius rho whose center keeps rho + b from every sample
+    with b = sqrt(rho^2 + h^2) - rho keeps its center rho from the (locally flat) surface between them: with its
+    center d < rho over a surface point within h of a sample p, |c - p|^2 <= d^2 + h^2 < (rho + b)^2. Each point gets
+    that radius b (it shrinks as rho grows: the smallest sphere sets it), as the usual inflation of a depth image
+    does. The robot is not in the cloud (filtered out of the depth image, as usual), and neither is what no ray sees
+    (behind or under a seen surface, outside the cone)."""
     sets = tuple(sets)
     first = sets[0]
     B, dtype, device = first.batch, first._first.dtype, first._first.device
@@ -233,11 +239,7 @@ def capture(
     angle = i * math.pi * (3 - math.sqrt(5))
     rays = forward + radius[:, None] * (angle.cos()[:, None] * right + angle.sin()[:, None] * up)
     rays = torch.nn.functional.normalize(rays, dim=-1).expand(B, count, 3)  # (B, N, 3)
-    t = torch.zeros(B, count, dtype=dtype, device=device)
-    for _ in range(iterations):
-        p = camera + t[..., None] * rays
-        d = smallest_over_slots(sets, p)
-        t = torch.where(t < far, t + d.clamp_min(0.0), t)
+    t = trace(sets, camera, rays, far, iterations)
     p = camera + t[..., None] * rays
     g = gaps(sets, p)  # (B, N, K)
     hit = (g.amin(-1) < tolerance) & (t < far)
@@ -248,9 +250,9 @@ def capture(
     normal = torch.stack([smallest_over_slots(sets, p + step * e) - smallest_over_slots(sets, p - step * e)
                           for e in torch.eye(3, dtype=dtype, device=device)], -1)
     incidence = (torch.nn.functional.normalize(normal, dim=-1) * rays).sum(-1).abs().clamp_min(1 / 3)
-    half = (spacing / incidence) ** 2 / 2  # (s / sqrt 2)^2
-    sink = body_radius - torch.sqrt((body_radius**2 - half).clamp_min(0.0))
-    radii = torch.where(hit, sink, torch.zeros_like(t))
+    half = (COVER * spacing / incidence) ** 2  # h^2
+    inflation = torch.sqrt(body_radius**2 + half) - body_radius
+    radii = torch.where(hit, inflation, torch.zeros_like(t))
     p = torch.where(hit[..., None], p, torch.zeros_like(p))
     velocities = None
     if any(s.moving for s in sets):
@@ -264,6 +266,31 @@ def capture(
         owner = g.argmin(-1)  # (B, N): the slot hit
         velocities = torch.take_along_dim(v, owner[..., None], 1) * hit[..., None]
     return tree.rebuild(Points(p, radii, hit), velocities=velocities)
+
+
+def trace(sets, origin: Tensor, rays: Tensor, far: float, iterations: int) -> Tensor:
+    """How far (B, N) each unit ray (B, N, d) from ``origin`` (d,) goes before it meets a surface of the ``sets``:
+    ``iterations`` steps of sphere tracing on the exact signed distances (1-Lipschitz: a step never crosses a
+    surface), stopping at ``far``."""
+    t = rays.new_zeros(rays.shape[:-1])
+    for _ in range(iterations):
+        d = smallest_over_slots(sets, origin + t[..., None] * rays)
+        t = torch.where(t < far, t + d.clamp_min(0.0), t)
+    return t
+
+
+def visible(sets, camera: Tensor, target: Tensor, fov: float, points: Tensor, iterations: int = 64,
+            tolerance: float = 1e-3) -> Tensor:
+    """(B, P) bool: whether a camera at ``camera`` (d,) looking at ``target`` (d,) with a cone of half-angle ``fov``
+    sees the surface points (B, P, d) of the ``sets``: within the cone and the first surface its ray meets (within
+    ``tolerance`` m). What a depth camera there could give as points (``capture``)."""
+    offset = points - camera
+    distance = torch.linalg.vector_norm(offset, dim=-1)
+    rays = offset / distance[..., None]
+    forward = torch.nn.functional.normalize(target - camera, dim=0)
+    inside = (rays @ forward) >= math.cos(fov)
+    reach = trace(sets, camera, rays, float(distance.max()) + tolerance, iterations)
+    return inside & (reach >= distance - tolerance)
 
 
 def smallest_over_slots(sets, points: Tensor) -> Tensor:

@@ -18,7 +18,7 @@ from torchfabrics.envs import PandaReachTask, PandaReachVectorEnv, ReachTask, Re
 from torchfabrics.envs.compiled import CompiledStep
 from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import bang_bang, mixed, uniform
-from torchfabrics.envs.scene import features
+from torchfabrics.envs.scene import COVER, capture, features, visible
 from torchfabrics.envs.state import Scene, State
 
 SCENES = {  # name -> config
@@ -26,7 +26,7 @@ SCENES = {  # name -> config
     "table-box": {"table": "box"},
     "shelf": {"table": "box", "shelf": True},
     "moving": {"table": "plane", "moving": 3},
-    "cloud": {"table": "plane", "point_cloud": 96},
+    "cloud": {"table": "plane", "shelf": True, "point_cloud": 256},
 }
 STATIC = ["table-plane", "table-box", "shelf"]
 
@@ -198,19 +198,70 @@ def test_the_observation_slots_hold_each_kinds_features():
 
 
 def test_the_cloud_lies_on_the_surfaces_and_replaces_them_for_the_fabric():
-    """A depth camera's points: each active point on the surface of a true shape (|signed distance| < 1 mm), none
-    in the base's spheres; the fabric and the observation get the cloud only, the clearance the true shapes."""
-    task = PandaReachTask(table="plane", point_cloud=128)
+    """A depth camera's points: each active point on the surface of a true shape (|signed distance| < 1 mm) but the
+    table's (given exactly: the robot's work cell), none in the base's spheres; the fabric and the observation get
+    the table and the cloud, the clearance the true shapes."""
+    task = PandaReachTask(table="plane", shelf=True, point_cloud=256)
     state, obs = task.reset(torch.arange(4))
     cloud = state.scene.obstacles[group(task, "cloud")]
-    assert cloud.count == 128 and float(cloud.active.double().mean()) > 0.3  # the rest miss or leave the box
+    table = state.scene.obstacles[group(task, "table")]
+    assert cloud.count == 256 and float(cloud.active.double().mean()) > 0.1  # the rest miss, leave the box or are table
     true = task.sets(state.scene, "measured")
     assert not any(isinstance(s, Points) for s in true)
     d = torch.cat([s.signed_distance(cloud.points) for s in true], -1).amin(-1)  # (B, N)
     assert float(d[cloud.active].abs().max()) < 1e-3
+    assert float(table.signed_distance(cloud.points)[cloud.active].min()) > 1e-3  # no point of the table
     inputs = task.command(state.scene, torch.zeros(4, 3)).inputs["obstacles"]
-    assert len(inputs) == 1 and isinstance(inputs[0], Points)
-    assert task.obs_dim == 2 * 7 + 9 + 128 * 5
+    assert [type(s) for s in inputs] == [Planes, Points]
+    assert task.obs_dim == 2 * 7 + 9 + 5 + 256 * 5
+
+
+@pytest.mark.parametrize("count", [64, 400], ids=["sparse", "dense"])
+def test_the_inflated_cloud_keeps_a_sphere_off_the_seen_surface_between_its_points(count):
+    """A table top (z >= 0 free) seen from above: a sphere of the body radius with its center above the table by
+    less than that radius (inside the seen part, sampled densely) reaches into some inflated point, however sparse the
+    rays (64: spacing above the radius, 400: below); the same points inflated by the old rule (at most the radius, a
+    sphere resting on them sinking between) let it through somewhere where sparse."""
+    D, rho = torch.float64, 0.05
+    table = Planes(torch.tensor([[[0.0, 0.0, 1.0]]], dtype=D), torch.zeros(1, 1, dtype=D))
+    camera, target = torch.tensor([0.0, 0.0, 1.0], dtype=D), torch.zeros(3, dtype=D)
+    cloud = capture([table], camera, target, count, 0.6, 3.0, body_radius=rho)
+    assert bool(cloud.active.all()) and float(cloud.points[..., 2].abs().max()) < 1e-3
+    g = torch.Generator().manual_seed(0)
+    xy = (torch.rand(20000, 2, generator=g, dtype=D) - 0.5) * 2 * 0.5 * math.tan(0.6)  # well inside the cone
+    centers = torch.cat([xy, rho * torch.rand(20000, 1, generator=g, dtype=D)], -1)
+    reach = torch.cdist(centers, cloud.points[0]) - cloud.radii[0]  # (C, N): center to each inflated ball
+    assert float(reach.amin(-1).max()) < rho  # every such sphere touches a ball: the fabric keeps it off
+    half = ((cloud.radii[0] + rho) ** 2 - rho**2) / (2 * COVER**2)  # (h / sqrt 2 / COVER)^2: the old rule's
+    old = rho - torch.sqrt((rho**2 - half).clamp_min(0.0))
+    if count == 64:
+        assert float((torch.cdist(centers, cloud.points[0]) - old).amin(-1).max()) > rho
+
+
+def test_visible_sees_the_cone_and_not_behind_a_surface():
+    """``visible``: a table top under a box, from above: points of the table in the cone and not under the box are
+    seen; those under the box (behind its top) and those outside the cone are not; the box's top is seen."""
+    D = torch.float64
+    table = Planes(torch.tensor([[[0.0, 0.0, 1.0]]], dtype=D), torch.zeros(1, 1, dtype=D))
+    box = Boxes(torch.tensor([[[0.0, 0.0, 0.3]]], dtype=D), torch.tensor([[[0.1, 0.1, 0.05]]], dtype=D))
+    camera, target = torch.tensor([0.0, 0.0, 1.0], dtype=D), torch.zeros(3, dtype=D)
+    points = torch.tensor([[[0.3, 0.0, 0.0], [0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.05, 0.0, 0.35]]], dtype=D)
+    seen = visible([table, box], camera, target, 0.6, points)
+    assert seen.tolist() == [[True, False, False, True]]
+
+
+def test_a_static_clouds_radii_do_not_shrink_as_the_robot_comes_near():
+    """The cloud of a static scene is inflated the same whatever the robot's configuration (a radius that shrank
+    near the robot would let it sink between the points), and a start inside it is drawn again: every reset start
+    is clear of the inflated points."""
+    task = ReachTask(table="box", shelf=True, point_cloud=1024)
+    state, _ = task.reset(torch.arange(8))
+    k = group(task, "cloud")
+    near = task.sense(state.scene, state.q).obstacles[k]
+    other = task.sense(state.scene, task.ready.expand_as(state.q) * 0.5).obstacles[k]
+    torch.testing.assert_close(near.radii, other.radii, rtol=0, atol=0)
+    assert float(near.radii[near.active].min()) > 0
+    assert bool((task._sensed_clearance(state.q, state.scene) > 0).all())
 
 
 def test_moving_scenes_report_the_collision_struck_split():
@@ -349,7 +400,7 @@ def test_render_draws_every_kind():
     from torchfabrics.envs import PandaReachEnv
     from torchfabrics.envs.render import _draw_2d, _draw_3d
 
-    env = PandaReachEnv(render_mode="rgb_array", table="box", shelf=True, moving=2, point_cloud=32)
+    env = PandaReachEnv(render_mode="rgb_array", table="box", shelf=True, moving=2, point_cloud=1024)
     env.reset(seed=0)
     frame = env.render()
     assert frame.shape == (400, 400, 3) and frame.std() > 10
