@@ -77,6 +77,7 @@ from .state import Scene, State
 ACTION_MODES = ("potential", "target_gain", "acceleration")
 GAIN_RANGE = 4.0  # "target_gain": the last action a in [-1, 1] scales the attractor's potential by GAIN_RANGE ** a
 REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
+SENSED_MARGIN = 0.02  # m: a start keeps this from the sensed obstacles (nearer, the rest barriers throw the arm away)
 PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
 
 
@@ -350,18 +351,18 @@ class FabricTask:
                     if depth >= 0 and -depth < alone:
                         parts.append(f"the body is {depth:.4g} m inside {g.name}[{k}]")
         sensed = float(self._sensed_clearance(q, scene)[0])
-        if sensed <= 0:
+        if sensed < SENSED_MARGIN:
             parts.append(
-                f"the body is {-sensed:.4g} m inside the sensed obstacles (an inflated point cloud: a denser one, "
-                "more points, is inflated less)"
+                f"the body is {sensed:.4g} m from the sensed obstacles, less than {SENSED_MARGIN} (an inflated point "
+                "cloud: a denser one, more points, is inflated less)"
             )
         return "; ".join(parts) or "its clearance or limit margin is not positive"
 
     def _colliding(self, q: Tensor, scene: Scene) -> Tensor:
-        """(B,) bool: starts outside the limits or not collision free, or inside what the fabric is given in place
-        of the physical obstacles (a sensed group: an inflated point cloud)."""
+        """(B,) bool: starts outside the limits or not collision free, or within ``SENSED_MARGIN`` of what the fabric
+        is given in place of the physical obstacles (a sensed group: an inflated point cloud)."""
         m = self.measure(q, scene)
-        return ~((m.limit_margin > 0) & (m.clearance > 0) & (self._sensed_clearance(q, scene) > 0))
+        return ~((m.limit_margin > 0) & (m.clearance > 0) & (self._sensed_clearance(q, scene) >= SENSED_MARGIN))
 
     def _sensed_clearance(self, q: Tensor, scene: Scene) -> Tensor:
         """Smallest signed surface distance (B,) of the body points to the sensed groups (+inf with none)."""

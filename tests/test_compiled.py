@@ -111,8 +111,12 @@ def test_a_failed_edge_check_raises_the_eager_error():
 
 
 def test_exported_panda_loads_in_a_fresh_process_and_equals_eager(tmp_path, capsys):
+    """The Panda's reaching fabric (limits, obstacles, attractor, posture, damping, speed; its self-collision pairs,
+    which ``test_compiled_panda_equals_eager_in_float64`` compiles, left out to keep the C++ build short) exported as
+    a package: a fresh process loads it, checks its arguments (each error message), runs B = 5, 1 and 0 from the
+    dynamic batch and equals the eager fabric."""
     robot = load_panda()
-    fabric = panda_fabric(robot, PandaFabric()).float()
+    fabric = panda_fabric(robot, PandaFabric(), self_collision=False).float()
     g = torch.Generator().manual_seed(0)
     q = (robot.ready + 0.2 * (2 * torch.rand(3, 7, generator=g, dtype=torch.float64) - 1)).float()
     qd = (0.4 * torch.randn(3, 7, generator=g, dtype=torch.float64)).float()

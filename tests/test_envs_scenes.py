@@ -16,6 +16,7 @@ from torchfabrics import tree
 from torchfabrics.components import Boxes, Planes, Points, Spheres
 from torchfabrics.envs import PandaReachTask, PandaReachVectorEnv, ReachTask, ReachVectorEnv
 from torchfabrics.envs.compiled import CompiledStep
+from torchfabrics.envs.core import SENSED_MARGIN
 from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import bang_bang, mixed, uniform
 from torchfabrics.envs.scene import COVER, capture, features, visible
@@ -253,7 +254,7 @@ def test_visible_sees_the_cone_and_not_behind_a_surface():
 def test_a_static_clouds_radii_do_not_shrink_as_the_robot_comes_near():
     """The cloud of a static scene is inflated the same whatever the robot's configuration (a radius that shrank
     near the robot would let it sink between the points), and a start inside it is drawn again: every reset start
-    is clear of the inflated points."""
+    keeps ``SENSED_MARGIN`` from the inflated points."""
     task = ReachTask(table="box", shelf=True, point_cloud=1024)
     state, _ = task.reset(torch.arange(8))
     k = group(task, "cloud")
@@ -261,7 +262,7 @@ def test_a_static_clouds_radii_do_not_shrink_as_the_robot_comes_near():
     other = task.sense(state.scene, task.ready.expand_as(state.q) * 0.5).obstacles[k]
     torch.testing.assert_close(near.radii, other.radii, rtol=0, atol=0)
     assert float(near.radii[near.active].min()) > 0
-    assert bool((task._sensed_clearance(state.q, state.scene) > 0).all())
+    assert bool((task._sensed_clearance(state.q, state.scene) >= SENSED_MARGIN).all())
 
 
 def test_moving_scenes_report_the_collision_struck_split():
