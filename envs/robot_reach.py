@@ -8,8 +8,8 @@ Panda and reaches R for Reach-v0): a ``table`` under the workspace (the robot's 
 are fixed, so neither the fabric nor the clearance counts them against static sets), a ``shelf`` of boxes whose
 compartments hold the goals, ``moving`` spheres crossing the workspace (bouncing off its box) and a depth camera's
 ``point_cloud`` in place of the exact shapes (but the table's: the robot's work cell is known, the cloud holds what
-is on it). The slot groups, in observation order (``scene_layout``): spheres,
-table, shelf, moving, cloud (those present).
+is on it). The slot groups, in observation order (``scene_layout``): spheres, table, shelf, moving, cloud (those
+present).
 """
 
 from __future__ import annotations
@@ -371,8 +371,8 @@ class RobotReachTask(FabricTask):
         smallest sphere (``capture``). A point on a moving obstacle is never inflated into the robot at q (B, n): its
         radius is at most its clearance to the moving link spheres less ``SELF_FILTER`` (the obstacle reaching the
         robot is *struck*, not a collision). A point on a static shape keeps its radius whatever q is (a radius that
-        shrank as the robot came near would let the body sink between the points): a start inside the inflated
-        cloud is drawn again (``FabricTask.reset``)."""
+        shrank as the robot came near would let the body sink between the points): a start within
+        ``envs.core.SENSED_MARGIN`` of the inflated cloud is drawn again (``FabricTask.reset``)."""
         c = self.config
         if not c.point_cloud:
             return scene

@@ -79,7 +79,7 @@ def scenes_figure(path: Path, seed: int) -> None:
     cases = [
         ("table + shelf (greedy path)", {"table": "box", "shelf": True}),
         ("table + 3 moving spheres", {"table": "plane", "moving": 3}),
-        ("seen as 256 camera points", {"table": "plane", "moving": 3, "point_cloud": 256}),
+        ("the shelf seen as 1,024 camera points", {"table": "plane", "shelf": True, "point_cloud": 1024}),
     ]
     fig = Figure(figsize=(12, 4.2), dpi=DPI)
     canvas = FigureCanvasAgg(fig)
