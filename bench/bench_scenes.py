@@ -255,38 +255,12 @@ SCENES = {  # the env scene options the harness runs (PandaReach-v0 and Reach-v0
 }
 
 
-def unseen_by_the_camera(task):
-    """For ``stress``'s ``unseen``: (B,) bool, whether a static point-cloud scene's collision touched only surfaces
-    its camera does not see (``envs.scene.visible``: outside the cone, or behind a seen surface): each link sphere
-    inside a true shape, the point of that shape's surface nearest its center."""
-    from torchfabrics.envs.scene import gaps, visible
-
-    c, U = task.config, task.unit
-    camera, target = (torch.tensor(v, dtype=task.dtype) * U for v in (c.camera, c.camera_target))
-
-    def unseen(state, info) -> torch.Tensor:
-        rows = torch.nonzero(torch.as_tensor(info["collision"])).flatten()
-        out = torch.zeros(len(info["collision"]), dtype=torch.bool)
-        true = [tf.tree.take(s, rows) for s in task.sets(state.scene, "measured")]
-        centers = task.body_points(torch.as_tensor(info["q"], dtype=task.dtype)[rows]).requires_grad_(True)
-        g = gaps(true, centers, None, task.body.fixed)  # (R, P, K): the centers' signed distances
-        d = g.amin(-1)
-        (normal,) = torch.autograd.grad(torch.where(torch.isfinite(d), d, 0.0).sum(), centers)
-        d, centers = d.detach(), centers.detach()
-        inside = d < task.sphere_radii  # (R, P): the spheres in a true shape
-        surface = centers - d[..., None] * normal  # the nearest surface points
-        seen = visible(true, camera, target, c.camera_fov, surface)  # (R, P)
-        out[rows] = ~(seen & inside).any(-1)
-        return out
-
-    return unseen
-
-
 def harness_scenes(envs: int = 256, steps: int = 400, only: str = "") -> None:
     """The guarantee harness (``envs.harness.stress``: uniform, bang-bang and adversarial actions, autoreset) on
     each scene of PandaReach-v0 and Reach-v0 (the UR5-like arm): violations of the true geometry (link spheres, which
-    cover the links, against the exact shapes; with a point cloud the fabric sees only the points: a 16th of the
-    steps, its env step costs about 20 times more), struck steps
+    cover the links, against the exact shapes; with a point cloud the fabric sees only the table and the points, and
+    the violations of surfaces the camera does not see are counted apart (``RobotReachTask.unseen_contacts``): a 16th
+    of the steps, its env step costs about 7-30 times more), struck steps
     (moving spheres it could not escape), fabric raises, the smallest clearance and the largest joint speed."""
     from torchfabrics.envs import PandaReachVectorEnv, ReachVectorEnv
     from torchfabrics.envs.harness import stress
@@ -302,9 +276,10 @@ def harness_scenes(envs: int = 256, steps: int = 400, only: str = "") -> None:
             start = time.perf_counter()
             n, t = (envs // 4, steps // 4) if "point_cloud" in options else (envs, steps)  # a cloud costs ~20x
             env = env_class(num_envs=n, **options)
-            unseen = unseen_by_the_camera(env.task) if "point_cloud" in options else None
+            unseen = env.task.unseen_contacts if "point_cloud" in options else None  # what the camera does not see
             r = stress(env, mixed(n, seed=1), t, seed=3, unseen=unseen)
-            cells = [name, scene, f"{r.steps:,}", f"{r.violations} ({r.unseen}) / {r.raises}", r.struck,
+            violations = f"{r.violations}" if unseen is None else f"{r.violations} ({r.unseen})"
+            cells = [name, scene, f"{r.steps:,}", f"{violations} / {r.raises}", r.struck,
                      f"{1e3 * r.min_clearance:.1f}", f"{r.max_speed:.1f}", f"{time.perf_counter() - start:.0f}"]
             print("| " + " | ".join(map(str, cells)) + " |", flush=True)
 

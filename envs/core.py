@@ -366,7 +366,7 @@ class FabricTask:
 
     def _sensed_clearance(self, q: Tensor, scene: Scene) -> Tensor:
         """Smallest signed surface distance (B,) of the body points to the sensed groups (+inf with none)."""
-        sensed = tuple(s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.perceived and not g.measured)
+        sensed = tuple(s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.role == "sensed")
         if not sensed:
             return torch.full(q.shape[:1], torch.inf, dtype=q.dtype, device=q.device)
         return smallest(gaps(sensed, self.body_points(q), self.point_radii(), self.fixed_points()))

@@ -5,6 +5,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 import numpy as np
+import torch
 
 from .base import FabricVectorEnv
 from .episodes import first_episodes
@@ -38,9 +39,10 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0, unseen=None)
     """Run ``steps`` vector steps of ``policy(task, state) -> actions`` on ``env`` (autoreset on).
 
     A ``ValueError`` from the fabric's barrier maps (a substep left the limits or entered an obstacle) is a
-    violation: it is counted in ``raises`` and every sub-env is reset with a fresh seed. ``unseen(state, info)``
-    (optional; the state before the step) gives (B,) bool: which collisions touched only what the fabric was not
-    shown (a surface no camera saw); they are counted in ``violations`` and ``unseen`` too.
+    violation: it is counted in ``raises`` and every sub-env is reset with a fresh seed. ``unseen(scene, q)``
+    (optional; e.g. ``RobotReachTask.unseen_contacts``), called with the scene before a step and the configurations
+    (B, n) it reached, gives (B,) bool: which collisions touched only what the fabric was not shown (a surface no
+    camera saw); they are counted in ``violations`` and ``unseen`` too.
     """
     result = StressResult()
     env.reset(seed=seed)
@@ -56,7 +58,8 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0, unseen=None)
         result.steps += env.num_envs
         result.violations += int((info["collision"] | info["joint_limit_violation"]).sum())
         if unseen is not None and bool(info["collision"].any()):
-            result.unseen += int((np.asarray(unseen(before, info)) & info["collision"]).sum())
+            q = torch.as_tensor(info["q"], dtype=before.q.dtype, device=before.q.device)
+            result.unseen += int((unseen(before.scene, q).cpu().numpy() & info["collision"]).sum())
         result.struck += int(info["struck"].sum())
         result.min_clearance = min(result.min_clearance, float(info["min_clearance"].min()))
         result.min_limit_margin = min(result.min_limit_margin, float(info["limit_margin"].min()))

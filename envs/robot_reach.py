@@ -30,7 +30,18 @@ from torchfabrics.robots import Robot
 
 from .config import TaskConfig, preset_config
 from .core import Body, FabricTask
-from .scene import Slots, capture, fill, gaps, smallest, smallest_over_slots, span, sphere_gap, yaw_rotations
+from .scene import (
+    Slots,
+    capture,
+    fill,
+    gaps,
+    smallest,
+    smallest_over_slots,
+    span,
+    sphere_gap,
+    visible,
+    yaw_rotations,
+)
 from .state import Scene
 
 TABLES = ("", "plane", "box")
@@ -379,7 +390,7 @@ class RobotReachTask(FabricTask):
         U, kw = self.unit, {"dtype": self.dtype, "device": self.device}
         camera, target = torch.tensor(c.camera, **kw) * U, torch.tensor(c.camera_target, **kw) * U
         true = [s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.measured]
-        known = [s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.measured and g.perceived]
+        known = [s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.role == "both"]
         far = 2 * self.diagonal
         body = float(self.sphere_radii.min())  # inflated for the robot's smallest sphere
         cloud = capture(
@@ -405,6 +416,24 @@ class RobotReachTask(FabricTask):
         cloud = tree.rebuild(cloud, mask=keep, points=p * keep[..., None], radii=radii, velocities=velocities)
         sets = [cloud if g.role == "sensed" else s for g, s in zip(self.layout, scene.obstacles, strict=True)]
         return Scene(scene.goal, tuple(sets))
+
+    def unseen_contacts(self, scene: Scene, q: Tensor) -> Tensor:
+        """(B,) bool: the body at q (B, n) is inside a true static shape of ``scene`` only where the camera does not
+        see it (``scene.visible``: outside its cone or behind a seen surface), judged at the surface point nearest
+        each link sphere's center that is inside a shape; False where the body touches nothing or touches a seen
+        surface. With ``point_cloud``, what no camera sees the fabric is not given."""
+        c, U, kw = self.config, self.unit, {"dtype": self.dtype, "device": self.device}
+        camera, target = torch.tensor(c.camera, **kw) * U, torch.tensor(c.camera_target, **kw) * U
+        true = [s for s in self.sets(scene, "measured") if not s.moving]
+        with torch.enable_grad():
+            centers = self.body_points(q).detach().requires_grad_(True)
+            g = gaps(true, centers, None, self.body.fixed)  # (B, P, K): the centers' signed distances
+            d = g.amin(-1) if g.shape[-1] else g.new_full(g.shape[:2], torch.inf)
+            (normal,) = torch.autograd.grad(torch.where(torch.isfinite(d), d, 0.0).sum(), centers)
+        d, centers = d.detach(), centers.detach()
+        inside = d < self.sphere_radii  # (B, P): the link spheres inside a true shape
+        seen = visible(true, camera, target, c.camera_fov, centers - d[..., None] * normal)  # the nearest surface
+        return inside.any(-1) & ~(inside & seen).any(-1)
 
     def clear_of(self, q: Tensor, sets, margin: float) -> Tensor:
         """(B,) bool: the link spheres at q (B, n) keep ``margin`` (m) from the ``sets`` (base spheres left out

@@ -22,6 +22,7 @@ from torchfabrics.components import Boxes, Capsules, Obstacles, Planes, Points, 
 
 ROLES = ("both", "true", "sensed")
 KINDS = {kind.__name__: kind for kind in (Spheres, Capsules, Boxes, Planes, Points)}
+COVER = 1.1  # the rays' covering radius over their spacing (measured on the spiral: <= 0.77 inside, <= 1.05 at its rim)
 
 
 @dataclass(frozen=True)
@@ -198,9 +199,6 @@ def yaw_rotations(yaw: Tensor) -> Tensor:
     return torch.stack([c, -s, zero, s, c, zero, zero, zero, one], -1).view(*yaw.shape, 3, 3)
 
 
-COVER = 1.1  # the rays' covering radius over their spacing (measured on the spiral: <= 0.77 inside, <= 1.05 at its rim)
-
-
 def capture(
     sets,
     camera: Tensor,
@@ -283,13 +281,15 @@ def visible(sets, camera: Tensor, target: Tensor, fov: float, points: Tensor, it
             tolerance: float = 1e-3) -> Tensor:
     """(B, P) bool: whether a camera at ``camera`` (d,) looking at ``target`` (d,) with a cone of half-angle ``fov``
     sees the surface points (B, P, d) of the ``sets``: within the cone and the first surface its ray meets (within
-    ``tolerance`` m). What a depth camera there could give as points (``capture``)."""
+    ``tolerance`` m). What a depth camera there could give as points (``capture``); a non-finite point is not seen."""
     offset = points - camera
     distance = torch.linalg.vector_norm(offset, dim=-1)
+    finite = torch.isfinite(distance)
     rays = offset / distance[..., None]
     forward = torch.nn.functional.normalize(target - camera, dim=0)
-    inside = (rays @ forward) >= math.cos(fov)
-    reach = trace(sets, camera, rays, float(distance.max()) + tolerance, iterations)
+    inside = finite & ((rays @ forward) >= math.cos(fov))
+    far = float(distance[finite].max()) + tolerance if bool(finite.any()) else 0.0
+    reach = trace(sets, camera, torch.where(finite[..., None], rays, 0.0), far, iterations)
     return inside & (reach >= distance - tolerance)
 
 

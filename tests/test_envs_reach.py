@@ -34,16 +34,17 @@ def test_no_action_violates_in_potential_mode_and_does_in_acceleration_mode():
     result = stress(ReachVectorEnv(num_envs=1024), mixed(1024, seed=1), 100, seed=3)
     assert result.steps >= 100_000 and result.raises == result.violations == 0
     assert result.min_clearance > 0 and result.min_limit_margin > 0
-    seen = []  # stress's unseen hook: called with the state before the step, counted only on collision rows
+    seen = []  # stress's unseen hook: called with the scene before the step and the q it reached, counted only on
+    # collision rows
 
-    def every_row_unseen(state, info):
-        seen.append(state.q.shape[0])
-        return np.ones(len(info["collision"]), dtype=bool)
+    def every_row_unseen(scene, q):
+        seen.append((scene.goal.shape[0], tuple(q.shape)))
+        return torch.ones(q.shape[0], dtype=torch.bool)
 
     env = ReachVectorEnv(num_envs=1024, action_mode="acceleration")
     raw = stress(env, mixed(1024, seed=1), 25, seed=3, unseen=every_row_unseen)
     assert raw.raises == 0 and raw.violations > 0.01 * raw.steps
-    assert 0 < raw.unseen <= raw.violations and seen and set(seen) == {1024}
+    assert 0 < raw.unseen <= raw.violations and seen and set(seen) == {(1024, (1024, 6))}
 
 
 def test_scenes_start_clear_and_the_traps_block():

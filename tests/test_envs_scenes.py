@@ -241,14 +241,45 @@ def test_the_inflated_cloud_keeps_a_sphere_off_the_seen_surface_between_its_poin
 
 def test_visible_sees_the_cone_and_not_behind_a_surface():
     """``visible``: a table top under a box, from above: points of the table in the cone and not under the box are
-    seen; those under the box (behind its top) and those outside the cone are not; the box's top is seen."""
+    seen; those under the box (behind its top) and those outside the cone are not; the box's top is seen; a NaN point
+    (a sphere no static shape counts, in ``unseen_contacts``) is not, nor does it blind the others."""
     D = torch.float64
     table = Planes(torch.tensor([[[0.0, 0.0, 1.0]]], dtype=D), torch.zeros(1, 1, dtype=D))
     box = Boxes(torch.tensor([[[0.0, 0.0, 0.3]]], dtype=D), torch.tensor([[[0.1, 0.1, 0.05]]], dtype=D))
     camera, target = torch.tensor([0.0, 0.0, 1.0], dtype=D), torch.zeros(3, dtype=D)
-    points = torch.tensor([[[0.3, 0.0, 0.0], [0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.05, 0.0, 0.35]]], dtype=D)
+    nan = float("nan")
+    points = torch.tensor([[[0.3, 0.0, 0.0], [0.0, 0.0, 0.0], [2.0, 0.0, 0.0], [0.05, 0.0, 0.35], [nan, 0.0, 0.0]]],
+                          dtype=D)
     seen = visible([table, box], camera, target, 0.6, points)
-    assert seen.tolist() == [[True, False, False, True]]
+    assert seen.tolist() == [[True, False, False, True, False]]  # a non-finite point is seen by no camera
+
+
+def test_unseen_contacts_tells_the_surfaces_the_camera_sees_from_those_it_does_not():
+    """``unseen_contacts``: no contact at a reset start; the table raised over the shoulder's spheres (the shelf
+    taken away) is a contact on a surface the default camera sees (its top, in the cone: not unseen), and the same
+    contact for a camera looking away from the robot is unseen."""
+    task = ReachTask(table="plane", shelf=True, point_cloud=1024)
+    away = ReachTask(table="plane", shelf=True, point_cloud=1024, camera_target=(-1.5, 0.0, 1.3))
+    state, _ = task.reset(torch.arange(4))
+    assert not bool(task.unseen_contacts(state.scene, state.q).any())
+    shoulder = task.body_points(state.q)[:, ~task.body.fixed, 2].amin(-1)  # (B,) the lowest moving sphere center
+    sets = list(state.scene.obstacles)
+    t, k = group(task, "table"), group(task, "shelf")
+    sets[t] = tree.rebuild(sets[t], offsets=(shoulder + 0.02)[:, None])  # z >= above the shoulder: it is inside
+    sets[k] = tree.rebuild(sets[k], mask=torch.zeros_like(sets[k].active))
+    raised = Scene(state.scene.goal, tuple(sets))
+    assert bool((task.clearance(state.q, raised) < 0).all())
+    assert not bool(task.unseen_contacts(raised, state.q).any())
+    assert bool(away.unseen_contacts(raised, state.q).all())
+
+
+def test_a_cloud_scene_is_violated_only_where_the_camera_does_not_see():
+    """The guarantee harness (random, bang-bang and adversarial actions) on the UR5-like arm's point-cloud scene of
+    a table and a shelf, measured on the true shapes: it does enter them, and every collision is on a surface the
+    camera does not see (``unseen_contacts``): none of a seen one."""
+    env = ReachVectorEnv(num_envs=32, table="box", shelf=True, point_cloud=1024)
+    r = stress(env, mixed(32, seed=1), 40, seed=3, unseen=env.task.unseen_contacts)
+    assert r.raises == 0 and r.violations > 0 and r.unseen == r.violations
 
 
 def test_a_static_clouds_radii_do_not_shrink_as_the_robot_comes_near():
