@@ -16,6 +16,7 @@ from torchfabrics import tree
 from torchfabrics.components import Boxes, Planes, Points, Spheres
 from torchfabrics.envs import PandaReachTask, PandaReachVectorEnv, ReachTask, ReachVectorEnv
 from torchfabrics.envs.compiled import CompiledStep
+from torchfabrics.envs.config import MAX_DT
 from torchfabrics.envs.core import SENSED_MARGIN
 from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import bang_bang, mixed, uniform
@@ -273,11 +274,13 @@ def test_unseen_contacts_tells_the_surfaces_the_camera_sees_from_those_it_does_n
     assert bool(away.unseen_contacts(raised, state.q).all())
 
 
-def test_a_cloud_scene_is_violated_only_where_the_camera_does_not_see():
+@pytest.mark.parametrize("options", [{}, {"dt": MAX_DT, "method": "euler"}], ids=["default", "dt-max-euler"])
+def test_a_cloud_scene_is_violated_only_where_the_camera_does_not_see(options):
     """The guarantee harness (random, bang-bang and adversarial actions) on the UR5-like arm's point-cloud scene of
-    a table and a shelf, measured on the true shapes: it does enter them, and every collision is on a surface the
-    camera does not see (``unseen_contacts``): none of a seen one."""
-    env = ReachVectorEnv(num_envs=32, table="box", shelf=True, point_cloud=1024)
+    a table and a shelf, measured on the true shapes, with the defaults and at the largest dt with the crudest
+    integrator: it does enter them, and every collision is on a surface the camera does not see
+    (``unseen_contacts``): none of a seen one."""
+    env = ReachVectorEnv(num_envs=32, table="box", shelf=True, point_cloud=1024, **options)
     r = stress(env, mixed(32, seed=1), 40, seed=3, unseen=env.task.unseen_contacts)
     assert r.raises == 0 and r.violations > 0 and r.unseen == r.violations
 
