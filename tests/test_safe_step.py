@@ -1,12 +1,22 @@
 """Barriers that cannot be reached: in continuous time (the complete barrier metric, eq. 134 amended) and in
 discrete time (the safe step of ``torchfabrics.integrate``), for every integrator and dt up to 0.1 s."""
 
+import math
+
 import pytest
 import torch
 
 import torchfabrics as tf
 from torchfabrics.checks import unchecked
-from torchfabrics.components import BaseInertia, GoalOffset, JointLimits, SphereObstacles, Spheres, attractor
+from torchfabrics.components import (
+    BaseInertia,
+    GoalOffset,
+    JointLimits,
+    RestBarrier,
+    SphereObstacles,
+    Spheres,
+    attractor,
+)
 from torchfabrics.integrate import INTEGRATORS, Safety, evaluate, safe_step
 from torchfabrics.robots import Robot, chain_from_urdf
 
@@ -103,8 +113,8 @@ def random_problem(seed: int, batch: int = 48):
 @pytest.mark.parametrize("dt", [0.01, 0.1])
 def test_safe_steps_of_random_fabrics_never_cross_and_never_gain_energy(method, dt):
     """Random fabrics x huge gains x starts near boundaries: every barrier distance of every row stays > 0, all
-    finite, no raise, and He + psi never rises by more than the stated tolerance per substep (less the energy of
-    barriers whose metric switched on within it). (A small proposal budget
+    finite, no raise, and He + psi never rises by more than (1 + exemption) x the stated tolerance per substep,
+    besides the energy of barriers released from rest (rate 0 at the start) within it. (A small proposal budget
     makes the stiffest rows stall sooner, which keeps the test short; the properties hold for any budget.)"""
     safety = Safety(max_proposals=48)
     for seed in range(2):
@@ -118,12 +128,45 @@ def test_safe_steps_of_random_fabrics_never_cross_and_never_gain_energy(method, 
             assert bool((first.barriers > 0).all())
             # rows that took the step whole passed exactly the stated energy test (module docstring)
             whole = report.substeps == 1
-            switched = (start.rates >= 0) & (first.rates < 0)
-            energy = first.energy - (first.barrier_energies * switched).sum(-1)
+            released = (start.rates == 0) & (first.rates < 0)
+            energy = first.energy - (first.barrier_energies * released).sum(-1)
             tol = (safety.energy_rate * dt + 1e3 * torch.finfo(D).eps) * (1 + start.energy.abs())
-            assert bool((energy <= start.energy + tol)[whole].all())
+            assert bool((energy <= start.energy + (1 + safety.exemption) * tol)[whole].all())
             assert bool(((report.substeps >= 1) | report.stalled).all())  # advanced, or held at rest (reported)
             assert bool((qd[report.stalled] == 0).all())
+
+
+def corner_with_rest(safety: Safety, steps: int = 200):
+    """The pull 10 |q - (5, 5)|^2 held into the corner of the box with a rest potential 0.002 / x^2 on its limits
+    (the PointMass env's), 2 rows from (0.5, -0.5) and (0.9, 0.0), semi-implicit safe steps of dt 0.05: stalled
+    row-steps, the largest one-step rise of He + psi over 1 + |He + psi| and the final margins."""
+    goal = torch.tensor([5.0, 5.0], dtype=D)
+    limits = JointLimits([-1.0, -1.0], [1.0, 1.0])
+    strong = tf.Forcing(tf.Identity(), tf.FunctionPotential(lambda x: 10 * ((x - goal) ** 2).sum(-1)))
+    fabric = tf.Fabric([BaseInertia(), limits], [strong, RestBarrier(limits, 0.002)], tf.Damping(0.5, 0.0)).double()
+    q = torch.tensor([[0.5, -0.5], [0.9, 0.0]], dtype=D)
+    qd, stalled, rise = torch.zeros_like(q), 0, 0.0
+    first = evaluate(fabric, q, qd, {})
+    for _ in range(steps):
+        start = first
+        q, qd, first, report = safe_step(fabric, q, qd, 0.05, "semi_implicit", safety, first)
+        stalled += int(report.stalled.sum())
+        rise = max(rise, float(((first.energy - start.energy) / (1 + start.energy.abs())).max()))
+    return stalled, rise, (1 - q.abs()).amin(-1)
+
+
+def test_a_turned_barriers_energy_is_left_out_only_up_to_the_exemption():
+    """The bound on the turned barriers' exemption (Safety.exemption, default 1 x tol) against leaving all of it out
+    (inf, the rule before it): in the corner held against a rest potential the unbounded rule chatters, gaining
+    energy at each turn, and stalls; the bound rests at the same margins with a fraction of the stalls and rises
+    (measured: 6 stalled row-steps and 0.0097 against 35 and 0.13; margins 0.042 against 0.029). Both stay inside."""
+    bounded, unbounded = corner_with_rest(Safety()), corner_with_rest(Safety(exemption=math.inf))
+    assert bounded[0] * 4 <= unbounded[0] and bounded[1] * 5 <= unbounded[1], (bounded, unbounded)
+    assert bounded[1] <= 0.02 and bool((bounded[2] > 0.02).all()) and bool((unbounded[2] > 0).all())
+    with pytest.raises(ValueError, match="exemption"):
+        Safety(exemption=-1.0)
+    with pytest.raises(ValueError, match="exemption"):
+        Safety(exemption=float("nan"))
 
 
 def test_only_rows_near_a_boundary_substep_and_a_stalled_row_is_at_rest():

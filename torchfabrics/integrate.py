@@ -10,9 +10,18 @@ next step's first evaluation) and accept iff everything is finite and
     x_i(q') >= fraction * x_i(q)          for every barrier distance x_i (fraction to the boundary, in (0, 1))
     E(q', qd') <= E(q, qd) + tol           E = He + psi, tol = (energy_rate h + 1e3 eps) (1 + |E(q, qd)|)
 
-(less, in E(q', qd'), the energy of barriers that were not approaching at (q, qd) and are at (q', qd'): their
-metric switched on within the step (eq. 135) and weighs a velocity that the unswitched, finite acceleration made;
-without this a row at rest against a wall could never move),
+less, in E(q', qd'), the energy of barriers that were not approaching at (q, qd) and are at (q', qd'): their metric
+switched on within the step (eq. 135) and weighs a velocity that the unswitched, finite acceleration made. Of a
+barrier at rest at (q, qd) (rate exactly 0: a row released from rest or from a stall) all of it is left out: without
+that a row at rest against a wall, or launched from next to one, could never move. Of a barrier that was receding
+(rate > 0) and turned within the step, at most ``Safety.exemption`` tol (default 1) is: so He + psi rises by at most
+(1 + exemption) tol per substep besides the energy of barriers released from rest. Measured (``bench/bench_corner``:
+a pull held into a corner, 4 rows x 200 steps of dt 0.05): with a rest potential (``presets.rest_barriers``) leaving
+all of a turned barrier's energy out let the row chatter between receding and approaching, gaining energy at each
+turn: 206 stalled row-steps of 800 and one-step rises of He + psi up to 0.043 (1 + |E|) with semi-implicit Euler,
+7 and 0.0033 with the bound (euler 380 and 0.049, 334 and 0.0015). Without a rest potential the rows stall against
+the wall and what rises is the energy of barriers released from rest: up to 1.5 (semi-implicit) and 15 (euler)
+x (1 + |E|) in one step, the same with either rule.
 
 else halve that row's h and retry; after two accepted proposals in a row h doubles again (up to what is left of dt).
 Why x stays positive: x(q) > 0 at the start (checked), and every accepted state has x >= fraction x(previous)
@@ -128,6 +137,8 @@ class Safety:
         the default 40 lets a row at rest 1e-6 from a barrier (its stiff time scale ~ x^2) get away instead of stall.
     max_proposals: a row that has made this many proposals within one step stalls, in [1, 4096] (the bound on a
         step's work per row).
+    exemption: the most energy of barriers that turn from receding to approaching within a substep that its energy
+        test leaves out, in units of its tolerance, >= 0 (inf: all of it, as before 2026-12-24); module docstring.
     """
 
     fraction: float = 0.5
@@ -135,12 +146,15 @@ class Safety:
     speed_cap: float = 10.0
     max_halvings: int = 40
     max_proposals: int = 256
+    exemption: float = 1.0
 
     def __post_init__(self) -> None:
         if not 0.0 < float(self.fraction) < 1.0:
             raise ValueError(f"fraction must be in (0, 1); got {self.fraction!r}")
         check_positive(self.energy_rate, "energy_rate", allow_zero=True)
         check_positive(self.speed_cap, "speed_cap")
+        if not float(self.exemption) >= 0:  # inf allowed
+            raise ValueError(f"exemption must be a number >= 0 (inf: unbounded); got {self.exemption!r}")
         for name, most in (("max_halvings", MAX_HALVINGS), ("max_proposals", MAX_PROPOSALS)):
             v = check_int(getattr(self, name), name, 1)
             if v > most:
@@ -239,9 +253,12 @@ def _accept(
     tol = (safety.energy_rate * h + 1e3 * eps) * (1 + start.energy.abs())
     # a barrier that starts approaching within the step switches its metric on (eq. 135): the step's velocity came
     # from the unswitched (finite) acceleration, and its energy weighted by the new metric is not a rise
-    switched = (start.rates >= 0) & (new.rates < 0)
-    energy = new.energy - (new.barrier_energies * switched).sum(-1)
-    return finite & inside & (energy <= start.energy + tol)
+    # (from rest, rate 0: all of it; from receding, rate > 0: up to exemption x tol)
+    approaching = new.rates < 0
+    released = (new.barrier_energies * ((start.rates == 0) & approaching)).sum(-1)
+    turned = (new.barrier_energies * ((start.rates > 0) & approaching)).sum(-1)
+    exempt = released + torch.clamp_max(turned, safety.exemption * tol)
+    return finite & inside & (new.energy - exempt <= start.energy + tol)
 
 
 def _norm(v: Tensor) -> Tensor:
