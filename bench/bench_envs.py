@@ -1,7 +1,7 @@
 """Benchmark: env steps per second of the native vector envs at num_envs = 1, 16, 256, 4096 (float32).
 
 Each env runs with its default substeps (fabric evaluations per env step, semi-implicit Euler) and uniform
-random actions in "potential" mode; autoreset included. Also times one fabric evaluation at the same batch
+random actions in "target" mode; autoreset included. Also times one fabric evaluation at the same batch
 size (the cost per substep) and prints Markdown tables of medians (wall and thread CPU time; the box is
 shared, CPU time is the steadier number). Targets (issue 11): PointMass >= 1 M env-steps/s at 4096 envs;
 PandaReach >= 50 k env-steps/s at 4096 envs and >= 25 k at 256; the compiled step at least as fast as the eager one

@@ -1,7 +1,7 @@
 """Report: the fabric's guarantees and the greedy baseline per env, as the README's Markdown table.
 
 The same runs as ``tests/test_envs_guarantees.py``, ``tests/test_envs_baselines.py`` and ``tests/test_envs_panda.py``
-(which assert on them): >= 1e5 env steps of mixed uniform, bang-bang and adversarial actions in potential mode
+(which assert on them): >= 1e5 env steps of mixed uniform, bang-bang and adversarial actions in target mode
 and a quarter of that in acceleration mode (``envs.policies.mixed``); the first episodes of seeds 11.. under the
 greedy policy (target = goal) and, on trap scenes only, under a scripted detour (none for Reach-v0, whose walls
 stand across any start-goal segment).
@@ -30,7 +30,7 @@ CASES = {
 
 def main() -> None:
     torch.set_num_threads(1)
-    columns = ["env", "steps (potential)", "violations / fabric raises", "min clearance / limit margin"]
+    columns = ["env", "steps (target)", "violations / fabric raises", "min clearance / limit margin"]
     columns += ["steps (acceleration)", "violating steps (acceleration)", "greedy success", "greedy on traps"]
     print("| " + " | ".join([*columns, "scripted detour on traps"]) + " |")
     print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")

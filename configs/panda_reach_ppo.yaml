@@ -7,7 +7,7 @@ total_steps: 3000000
 threads: 1
 checkpoint_every: 500000
 env_kwargs:
-  action_mode: potential
+  action_mode: target
 hyperparams:
   n_steps: 32             # x 256 envs = 8192 steps per update
   batch_size: 2048

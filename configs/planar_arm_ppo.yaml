@@ -8,7 +8,7 @@ total_steps: 1500000
 threads: 1
 checkpoint_every: 250000
 env_kwargs:
-  action_mode: potential
+  action_mode: target
 hyperparams:
   n_steps: 64             # x 128 envs = 8192 steps per update
   batch_size: 2048

@@ -6,7 +6,7 @@ num_envs: 16
 total_steps: 300000
 checkpoint_every: 50000
 env_kwargs:
-  action_mode: potential
+  action_mode: target
 hyperparams:
   learning_rate: 1.0e-3
   buffer_size: 300000

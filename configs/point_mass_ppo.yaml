@@ -8,7 +8,7 @@ seed: 0
 num_envs: 64
 total_steps: 300000
 env_kwargs:
-  action_mode: potential
+  action_mode: target
 hyperparams:
   n_steps: 64             # x 64 envs = 4096 steps per update
   batch_size: 1024

@@ -6,7 +6,7 @@ seed: 0
 num_envs: 16
 total_steps: 100000
 env_kwargs:
-  action_mode: potential
+  action_mode: target
 hyperparams:
   learning_rate: 1.0e-3
   buffer_size: 100000

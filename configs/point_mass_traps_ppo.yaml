@@ -6,7 +6,7 @@ seed: 0
 num_envs: 128
 total_steps: 300000
 env_kwargs:
-  action_mode: potential
+  action_mode: target
   trap_fraction: 1.0
   cup_radius: 0.55
   circle_radius: 0.25

@@ -11,7 +11,7 @@ threads: 1
 checkpoint_every: 500000
 env_kwargs:
   urdf: ur5_like
-  action_mode: potential
+  action_mode: target
 hyperparams:
   n_steps: 32             # x 256 envs = 8192 steps per update
   batch_size: 2048

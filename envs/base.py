@@ -78,7 +78,7 @@ class FabricEnv(gym.Env):
 
     def __init__(
         self,
-        action_mode: str = "potential",
+        action_mode: str = "target",
         render_mode: str | None = None,
         dtype: torch.dtype = torch.float32,
         device: str | torch.device = "cpu",
@@ -151,7 +151,7 @@ class FabricVectorEnv(VectorEnv):
         self,
         num_envs: int = 1,
         max_episode_steps: int | None = None,
-        action_mode: str = "potential",
+        action_mode: str = "target",
         render_mode: str | None = None,
         dtype: torch.dtype = torch.float32,
         device: str | torch.device = "cpu",

@@ -18,7 +18,7 @@ class TaskConfig:
     dt: float  # integrator step (s)
     substeps: int  # integrator steps per env step
     method: str = "semi_implicit"  # torchfabrics integrator: "semi_implicit" = 1 fabric evaluation per substep
-    target_scale: float = 1.0  # potential mode: target = goal + target_scale * a (m)
+    target_scale: float = 1.0  # target modes: target = goal + target_scale * a (m)
     accel_scale: float = 1.0  # acceleration mode: qdd = accel_scale * a
     speed_scale: float = 2.0  # observed velocity tanh(qd / speed_scale)
     success_radius: float = 0.1  # m

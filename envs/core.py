@@ -12,7 +12,7 @@ role). Today's envs have one group of spheres.
 One env step of B envs, actions a (B, A) in [-1, 1], is a chain of named parts (as in Gymnasium's functional env),
 each returning a named result:
 
-    command      -> Command       "potential": target = clamp(goal + target_scale * a, workspace) and the fabric's
+    command      -> Command       "target": target = clamp(goal + target_scale * a, workspace) and the fabric's
                                   inputs (goal = target, obstacles = the perceived sets); "target_gain": the
                                   same from a[:d], and a[d] sets the attractor's gain, its potential times
                                   GAIN_RANGE ** a[d] in [1/4, 4] (input ``gain``); "acceleration":
@@ -44,6 +44,7 @@ point) or the robot is pinned at a joint limit (limit margin <= ``PINNED`` rad a
 
 from __future__ import annotations
 
+import warnings
 from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -74,8 +75,22 @@ from .scene import empty as empty_set
 from .scene import features as slot_features
 from .state import Scene, State
 
-ACTION_MODES = ("potential", "target_gain", "acceleration")
+ACTION_MODES = ("target", "target_gain", "acceleration")
+RENAMED_MODES = {"potential": "target"}  # the old name, accepted with a FutureWarning (it will set the whole potential)
 GAIN_RANGE = 4.0  # "target_gain": the last action a in [-1, 1] scales the attractor's potential by GAIN_RANGE ** a
+
+
+def check_action_mode(mode: str, name: str = "action_mode") -> str:
+    """``mode`` if it is one of ``ACTION_MODES``; a renamed one (``"potential"``, now ``"target"``) as its new name with
+    a FutureWarning; else a ValueError naming ``name``."""
+    if mode in RENAMED_MODES:
+        new = RENAMED_MODES[mode]
+        warnings.warn(f"{name}={mode!r} is now {new!r} (the attractor's target offset); {mode!r} will mean an action "
+                      "that sets the whole potential", FutureWarning, stacklevel=3)
+        return new
+    if mode not in ACTION_MODES:
+        raise ValueError(f"{name} must be one of {list(ACTION_MODES)}; got {mode!r}")
+    return mode
 REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
 SENSED_MARGIN = 0.02  # m: a start keeps this from the sensed obstacles (nearer, the rest barriers throw the arm away)
 PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
@@ -97,7 +112,7 @@ class Command(NamedTuple):
     """What the actions ask of a step."""
 
     target: Tensor  # (B, d) the attractor's target (the goal in acceleration mode)
-    inputs: dict  # the fabric's per-call inputs (potential mode; {} otherwise)
+    inputs: dict  # the fabric's per-call inputs (target modes; {} otherwise)
     accel: Tensor | None  # (B, n) the commanded acceleration (acceleration mode; None otherwise)
 
 
@@ -167,9 +182,8 @@ class FabricTask:
     body: Body  # set from ``setup()``
     layout: tuple[Slots, ...]  # set from ``scene_layout()``
 
-    def __init__(self, action_mode: str = "potential", dtype=torch.float32, device="cpu", **config):
-        if action_mode not in ACTION_MODES:
-            raise ValueError(f"action_mode must be one of {list(ACTION_MODES)}; got {action_mode!r}")
+    def __init__(self, action_mode: str = "target", dtype=torch.float32, device="cpu", **config):
+        action_mode = check_action_mode(action_mode)
         if dtype not in (torch.float32, torch.float64):
             raise TypeError(f"dtype must be torch.float32 or torch.float64; got {dtype}")
         self.action_mode, self.dtype, self.device = action_mode, dtype, torch.device(device)
@@ -254,7 +268,7 @@ class FabricTask:
 
     @property
     def action_dim(self) -> int:
-        return {"potential": self.dim, "target_gain": self.dim + 1}.get(self.action_mode, self.n)
+        return {"target": self.dim, "target_gain": self.dim + 1}.get(self.action_mode, self.n)
 
     @property
     def obs_dim(self) -> int:

@@ -182,7 +182,7 @@ class PandaReachEnv(FabricEnv):
 
     ## Action Space
 
-    ``Box(-1, 1, (3,), float32)`` in the default ``action_mode="potential"``:
+    ``Box(-1, 1, (3,), float32)`` in the default ``action_mode="target"``:
 
     | Num | Action | Min | Max | Unit |
     |-----|--------|-----|-----|------|
@@ -272,7 +272,7 @@ class PandaReachEnv(FabricEnv):
 
     ## Arguments
 
-    ``gymnasium.make("torchfabrics/PandaReach-v0", action_mode="potential", render_mode=None,
+    ``gymnasium.make("torchfabrics/PandaReach-v0", action_mode="target", render_mode=None,
     dtype=torch.float32, device="cpu", **config)``; ``config`` overrides ``PandaReachConfig`` fields.
     ``reset(options=...)`` fixes ``goal`` (3,), ``q`` (7,), ``centers`` (K', 3) with ``radii`` (K',) (the sphere
     slots) or ``obstacles`` (obstacle sets filling the slot groups of their kinds, ``FabricTask.reset``).

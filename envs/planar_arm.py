@@ -214,7 +214,7 @@ class PlanarArmEnv(FabricEnv):
 
     ## Action Space
 
-    ``Box(-1, 1, (2,), float32)`` in the default ``action_mode="potential"``:
+    ``Box(-1, 1, (2,), float32)`` in the default ``action_mode="target"``:
 
     | Num | Action | Min | Max | Unit |
     |-----|--------|-----|-----|------|
@@ -264,7 +264,7 @@ class PlanarArmEnv(FabricEnv):
 
     ## Arguments
 
-    ``gymnasium.make("torchfabrics/PlanarArm-v0", action_mode="potential", render_mode=None,
+    ``gymnasium.make("torchfabrics/PlanarArm-v0", action_mode="target", render_mode=None,
     dtype=torch.float32, device="cpu", **config)``; ``config`` overrides ``PlanarArmConfig`` fields.
     ``reset(options=...)`` fixes ``goal`` (2,), ``q`` (3,), ``centers`` (K', 2) with ``radii`` (K',) or ``obstacles``
     (a ``Spheres`` set of up to 6 circles: links against circles are planar, ``SegmentObstacles``).

@@ -149,7 +149,7 @@ class PointMassEnv(FabricEnv):
 
     ## Action Space
 
-    ``Box(-1, 1, (2,), float32)`` in the default ``action_mode="potential"``:
+    ``Box(-1, 1, (2,), float32)`` in the default ``action_mode="target"``:
 
     | Num | Action | Min | Max | Unit |
     |-----|--------|-----|-----|------|
@@ -206,7 +206,7 @@ class PointMassEnv(FabricEnv):
 
     ## Arguments
 
-    ``gymnasium.make("torchfabrics/PointMass-v0", action_mode="potential", render_mode=None,
+    ``gymnasium.make("torchfabrics/PointMass-v0", action_mode="target", render_mode=None,
     dtype=torch.float32, device="cpu", **config)``; ``config`` overrides ``PointMassConfig`` fields (e.g.
     ``trap_fraction=1.0``, ``substeps=4``); an unknown name raises TypeError. ``reset(options=...)`` fixes
     ``goal`` (2,), ``q`` (2,), ``centers`` (K', 2) with ``radii`` (K',) or ``obstacles`` (a ``Spheres`` set of up to

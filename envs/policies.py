@@ -18,7 +18,7 @@ from .state import State
 
 
 def greedy(task: FabricTask, state: State, gen: torch.Generator | None = None) -> Tensor:
-    """Target = goal (action 0) in "potential" mode; and gain 1 (action 0) in "target_gain" mode."""
+    """Target = goal (action 0) in "target" mode; and gain 1 (action 0) in "target_gain" mode."""
     return torch.zeros(state.q.shape[0], task.action_dim, dtype=task.dtype, device=task.device)
 
 

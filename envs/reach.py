@@ -340,7 +340,7 @@ class ReachEnv(FabricEnv):
 
     ## Arguments
 
-    ``gymnasium.make("torchfabrics/Reach-v0", urdf="ur5_like", end_link="", action_mode="potential",
+    ``gymnasium.make("torchfabrics/Reach-v0", urdf="ur5_like", end_link="", action_mode="target",
     render_mode=None, dtype=torch.float32, device="cpu", **config)``: ``urdf`` a URDF file or a shipped robot's
     name, ``end_link`` its TCP link; ``config`` overrides ``ReachConfig`` fields (``spheres``: a YAML of
     ``python -m torchfabrics.robots.urdf_spheres``, so that no process fits them). ``reset(options=...)`` fixes

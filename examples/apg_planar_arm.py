@@ -186,7 +186,7 @@ def main() -> None:
     torch.set_num_threads(1)
     torch.manual_seed(args.seed)
     args.out.mkdir(parents=True, exist_ok=True)
-    task = PlanarArmTask("potential")
+    task = PlanarArmTask("target")
     policy = Policy(task.obs_dim, task.action_dim)
     start = time.perf_counter()
     curve = train(task, policy, args.iterations, args.batch, args.window, args.lr, args.clip, args.validate_every)

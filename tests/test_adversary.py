@@ -70,7 +70,7 @@ def test_random_valid_configs_and_near_boundary_starts_never_violate(task_class)
     gen = torch.Generator().manual_seed(7)
     for trial in range(3):
         config = random_config(task_class, gen)
-        mode = ("potential", "target_gain")[trial % 2]  # the agent setting the gain too, in the middle trial
+        mode = ("target", "target_gain")[trial % 2]  # the agent setting the gain too, in the middle trial
         task = task_class(action_mode=mode, **config)
         keys = torch.arange(32) + 1000 * trial
         q, _ = near_boundary_starts(task, keys, gen)

@@ -34,7 +34,7 @@ def test_every_mode_constructs_and_steps(env_id, mode):
     env = gym.make(env_id, action_mode=mode)
     obs, _ = env.reset(seed=0)
     n, d = env.unwrapped.task.n, env.unwrapped.task.dim
-    assert env.action_space.shape == ({"potential": (d,), "target_gain": (d + 1,)}.get(mode, (n,)))
+    assert env.action_space.shape == ({"target": (d,), "target_gain": (d + 1,)}.get(mode, (n,)))
     for _ in range(3):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert obs in env.observation_space

@@ -13,7 +13,7 @@ CASES = [(PointMassVectorEnv, 1024, 100), (PlanarArmVectorEnv, 512, 200)]
 
 
 @pytest.mark.parametrize(("env_class", "num_envs", "steps"), CASES, ids=["PointMass", "PlanarArm"])
-def test_no_action_violates_in_potential_mode(env_class, num_envs, steps):
+def test_no_action_violates_in_target_mode(env_class, num_envs, steps):
     env = env_class(num_envs=num_envs)
     result = stress(env, mixed(num_envs, seed=1), steps, seed=3)
     assert result.steps >= 100_000
@@ -32,7 +32,7 @@ def test_the_same_harness_violates_in_acceleration_mode(env_class, num_envs, ste
     assert result.min_clearance < 0 or result.min_limit_margin < 0
 
 
-HELD = [(PointMassVectorEnv, "potential"), (PlanarArmVectorEnv, "potential"), (PointMassVectorEnv, "target_gain")]
+HELD = [(PointMassVectorEnv, "target"), (PlanarArmVectorEnv, "target"), (PointMassVectorEnv, "target_gain")]
 
 
 @pytest.mark.parametrize(("env_class", "mode"), HELD, ids=["PointMass", "PlanarArm", "PointMass-target_gain"])

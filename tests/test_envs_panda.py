@@ -22,7 +22,7 @@ def scenes(task: PandaReachTask, count: int, seed: int = 0):
     return task.sample(task.draws.draw(keys, task.dtype))
 
 
-def test_no_action_violates_in_potential_mode():
+def test_no_action_violates_in_target_mode():
     """>= 1e5 env steps of uniform, bang-bang and adversarial actions: no limit, obstacle or self-collision."""
     env = PandaReachVectorEnv(num_envs=1024)
     result = stress(env, mixed(1024, seed=1), 100, seed=3)
@@ -145,7 +145,7 @@ def test_scenes_are_collision_free_and_the_traps_block():
 
 def test_self_collisions_are_measured_and_prevented():
     """The core measures self-collision pairs: a start in self-collision is refused, a step that ends in one is a
-    collision (acceleration mode); in potential mode targets inside the arm's own links leave it >= 1 cm clear."""
+    collision (acceleration mode); in target mode targets inside the arm's own links leave it >= 1 cm clear."""
     task = PandaReachTask(dtype=torch.float64)
     q = task.lower + (task.upper - task.lower) * torch.rand(4096, 7, generator=torch.Generator().manual_seed(1))
     _, scene = scenes(task, 4096)
@@ -161,7 +161,7 @@ def test_self_collisions_are_measured_and_prevented():
     after, _, _, terminated, info = accel.step(start, torch.zeros(8, 7, dtype=torch.float64))
     torch.testing.assert_close(after.q, folded, rtol=0, atol=1e-12)
     assert bool(info["collision"].all() & terminated.all())
-    # potential mode: the target is a sphere center on links 0-5, followed for 5 s
+    # target mode: the target is a sphere center on links 0-5, followed for 5 s
     env = PandaReachVectorEnv(num_envs=256)
     env.reset(seed=2)
     lower = sum(link in {f"panda_link{k}" for k in range(6)} for link in env.task.robot.spheres.links)

@@ -28,7 +28,7 @@ def scenes(task: ReachTask, count: int, seed: int = 0):
 
 
 @pytest.mark.slow
-def test_no_action_violates_in_potential_mode_and_does_in_acceleration_mode():
+def test_no_action_violates_in_target_mode_and_does_in_acceleration_mode():
     """>= 1e5 env steps of uniform, bang-bang and adversarial actions: no limit, obstacle or self-collision (measured:
     0 of 102,400, min clearance 0.012 m); the same harness commanding accelerations violates (measured 2.3 %)."""
     result = stress(ReachVectorEnv(num_envs=1024), mixed(1024, seed=1), 100, seed=3)

@@ -1,5 +1,5 @@
 """The "target_gain" action mode: the agent sets the attractor's target and how hard it pulls (the goal's potential
-times GAIN_RANGE ** a in [1/4, 4], ``presets.gained``). With the gain action at 0 it is the potential mode exactly; a
+times GAIN_RANGE ** a in [1/4, 4], ``presets.gained``). With the gain action at 0 it is the target mode exactly; a
 stronger pull gets closer sooner; under the guarantee harness (its adversary pulling as hard as allowed toward
 targets inside obstacles and past the limits) no action crosses a limit or enters an obstacle."""
 
@@ -13,12 +13,13 @@ from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMass
 from torchfabrics.envs.core import GAIN_RANGE
 from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import mixed
+from torchfabrics.train import load_config
 
 IDS = sorted(tfe.ENVS)
 
 
 @pytest.mark.parametrize("env_id", IDS)
-def test_gain_zero_is_the_potential_mode_and_a_stronger_pull_gets_closer_sooner(env_id):
+def test_gain_zero_is_the_target_mode_and_a_stronger_pull_gets_closer_sooner(env_id):
     potential, gained = gym.make(env_id), gym.make(env_id, action_mode="target_gain")
     assert gained.action_space.shape == (potential.action_space.shape[0] + 1,) and GAIN_RANGE == 4.0
     assert "gain" in gained.unwrapped.task.fabric.inputs and "gain" not in potential.unwrapped.task.fabric.inputs
@@ -51,3 +52,21 @@ def test_no_action_violates_in_target_gain_mode(env_class, num_envs, steps):
     result = stress(env_class(num_envs=num_envs, action_mode="target_gain"), mixed(num_envs, seed=1), steps, seed=3)
     assert result.steps >= 25_000 and result.raises == result.violations == 0
     assert result.min_clearance > 0 and result.min_limit_margin > 0  # measured: every substep stayed inside
+
+
+def test_the_renamed_potential_mode_warns_and_is_the_target_mode():
+    """``action_mode="potential"`` (the target mode's old name) still makes the target mode, with a FutureWarning,
+    in the env and in a training config (stored under the new name); an unknown mode is refused by name."""
+    with pytest.warns(FutureWarning, match="'target'"):
+        old = gym.make("torchfabrics/PointMass-v0", action_mode="potential")
+    new = gym.make("torchfabrics/PointMass-v0")
+    assert old.unwrapped.task.action_mode == new.unwrapped.task.action_mode == "target"
+    assert old.action_space == new.action_space
+    a = np.linspace(-1, 1, 2, dtype=np.float32)
+    assert np.array_equal(old.reset(seed=3)[0], new.reset(seed=3)[0])
+    assert np.array_equal(old.step(a)[0], new.step(a)[0])
+    with pytest.warns(FutureWarning, match="env_kwargs.action_mode"):
+        config = load_config("point_mass_ppo", ["env_kwargs.action_mode=potential"])
+    assert config.env_kwargs["action_mode"] == "target"
+    with pytest.raises(ValueError, match="action_mode must be one of"):
+        gym.make("torchfabrics/PointMass-v0", action_mode="targets")

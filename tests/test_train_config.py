@@ -134,7 +134,7 @@ def test_overrides_and_base(tmp_path):
 def test_the_acceleration_baseline_shares_the_default_budget():
     potential, acceleration = load_config("planar_arm_ppo"), load_config("planar_arm_ppo_acceleration")
     assert acceleration.env_kwargs["action_mode"] == "acceleration"
-    assert potential.env_kwargs["action_mode"] == "potential"
+    assert potential.env_kwargs["action_mode"] == "target"
     same = ("env", "algo", "total_steps", "num_envs", "hyperparams", "policy_kwargs", "eval")
     assert all(getattr(potential, k) == getattr(acceleration, k) for k in same)
 

@@ -103,7 +103,7 @@ def table(groups: dict[str, Sequence[Run | Metrics]], threshold: float = 0.8) ->
 
 
 def greedy_metrics(runs: Sequence[Run]) -> dict[str, Metrics]:
-    """The greedy policy on each env of ``runs`` (potential mode, the runs' other env settings, the same
+    """The greedy policy on each env of ``runs`` (target mode, the runs' other env settings, the same
     evaluation episodes as the runs' final evaluations)."""
     out: dict[str, Metrics] = {}
     for run in runs:

@@ -21,7 +21,7 @@ from typing import Any
 import yaml
 
 from torchfabrics.envs import ENVS  # also registers the env ids
-from torchfabrics.envs.core import ACTION_MODES, make_config
+from torchfabrics.envs.core import check_action_mode, make_config
 
 from .algos import ACTIVATIONS, ALGORITHMS, HYPERPARAMS, POLICY_KWARGS
 from .rllib_algos import check_rllib
@@ -227,9 +227,8 @@ def check_env_kwargs(env_id: str, data: Any) -> dict[str, Any]:
     hints = typing.get_type_hints(config_class)
     types = {**{f.name: hints[f.name] for f in dataclasses.fields(config_class)}, **ENV_OPTIONS}
     kwargs = _check_mapping(data, types, "env_kwargs")
-    mode = kwargs.get("action_mode", "potential")
-    if mode not in ACTION_MODES:
-        raise ValueError(f"env_kwargs.action_mode must be one of {list(ACTION_MODES)}; got {mode!r}")
+    if "action_mode" in kwargs:  # a renamed mode is stored under its new name (with the warning)
+        kwargs["action_mode"] = check_action_mode(kwargs["action_mode"], "env_kwargs.action_mode")
     try:
         make_config(config_class, {k: v for k, v in kwargs.items() if k not in ENV_OPTIONS})
     except ValueError as error:

@@ -17,7 +17,7 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
-GREEDY = "greedy"  # the policy "action 0": target = goal (potential mode only)
+GREEDY = "greedy"  # the policy "action 0": target = goal (the target modes only)
 BATCH = 500  # sub-envs stepped together
 
 
@@ -53,7 +53,7 @@ def _check_policy(policy: Policy | str, env_kwargs: dict[str, Any]) -> None:
     if isinstance(policy, str):
         if policy != GREEDY:
             raise ValueError(f"policy must be an SB3 model, an RLlibPolicy or {GREEDY!r}; got {policy!r}")
-        if env_kwargs.get("action_mode", "potential") == "acceleration":
+        if env_kwargs.get("action_mode", "target") == "acceleration":
             raise ValueError("the greedy policy (action 0 = target at the goal) needs a fabric action mode, not "
                              "action_mode='acceleration'")  # fmt: skip
     elif not callable(getattr(policy, "predict", None)):
