@@ -78,6 +78,9 @@ from .state import Scene, State
 ACTION_MODES = ("target", "target_gain", "acceleration")
 RENAMED_MODES = {"potential": "target"}  # the old name, accepted with a FutureWarning (it will set the whole potential)
 GAIN_RANGE = 4.0  # "target_gain": the last action a in [-1, 1] scales the attractor's potential by GAIN_RANGE ** a
+REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
+SENSED_MARGIN = 0.02  # m: a start keeps this from the sensed obstacles (nearer, the rest barriers throw the arm away)
+PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
 
 
 def check_action_mode(mode: str, name: str = "action_mode") -> str:
@@ -91,9 +94,6 @@ def check_action_mode(mode: str, name: str = "action_mode") -> str:
     if mode not in ACTION_MODES:
         raise ValueError(f"{name} must be one of {list(ACTION_MODES)}; got {mode!r}")
     return mode
-REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
-SENSED_MARGIN = 0.02  # m: a start keeps this from the sensed obstacles (nearer, the rest barriers throw the arm away)
-PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
 
 
 @dataclass(frozen=True)

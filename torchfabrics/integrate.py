@@ -138,7 +138,7 @@ class Safety:
     max_proposals: a row that has made this many proposals within one step stalls, in [1, 4096] (the bound on a
         step's work per row).
     exemption: the most energy of barriers that turn from receding to approaching within a substep that its energy
-        test leaves out, in units of its tolerance, >= 0 (inf: all of it, as before 2026-12-24); module docstring.
+        test leaves out, in units of its tolerance, >= 0 (inf: all of it, the rule before this bound); module docstring.
     """
 
     fraction: float = 0.5
@@ -153,7 +153,7 @@ class Safety:
             raise ValueError(f"fraction must be in (0, 1); got {self.fraction!r}")
         check_positive(self.energy_rate, "energy_rate", allow_zero=True)
         check_positive(self.speed_cap, "speed_cap")
-        if not float(self.exemption) >= 0:  # inf allowed
+        if isinstance(self.exemption, bool) or not (isinstance(self.exemption, int | float) and self.exemption >= 0):
             raise ValueError(f"exemption must be a number >= 0 (inf: unbounded); got {self.exemption!r}")
         for name, most in (("max_halvings", MAX_HALVINGS), ("max_proposals", MAX_PROPOSALS)):
             v = check_int(getattr(self, name), name, 1)
