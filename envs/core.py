@@ -81,6 +81,7 @@ GAIN_RANGE = 4.0  # "target_gain": the last action a in [-1, 1] scales the attra
 REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
 SENSED_MARGIN = 0.02  # m: a start keeps this from the sensed obstacles (nearer, the rest barriers throw the arm away)
 PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
+FROZEN_MOTION = 1e-9  # rad or m: a stalled step that moved no joint further than this is frozen (the episode ends)
 
 
 def check_action_mode(mode: str, name: str = "action_mode") -> str:
@@ -140,6 +141,7 @@ class Transition(NamedTuple):
     substeps: Tensor  # (B,) int64: integration steps taken (1 per substep unless a safe step split it)
     rejected: Tensor  # (B,) int64: proposals the safe steps rejected
     stalled: Tensor  # (B,) bool: a safe step held the row at rest
+    frozen: Tensor  # (B,) bool: stalled, and no joint moved more than FROZEN_MOTION over the step
     whole: Tensor  # (B,) bool: every substep taken whole (then ``fast=True`` gives the safe step's result)
     struck: Tensor  # (B,) bool: a substep hit and the robot could not have avoided it (module docstring)
 
@@ -484,7 +486,9 @@ class FabricTask:
         distance = torch.sqrt((diff * diff).sum(-1))
         hold = torch.where(distance < cfg.success_radius, state.hold + 1, torch.zeros_like(state.hold))
         new = State(q, qd, self.settle(Scene(scene.goal, now), q) if moving else scene, hold)
-        return Transition(new, command, energy, measured, ee, distance, substeps, rejected, stalled, whole, struck)
+        frozen = stalled & ((q - state.q).abs().amax(-1) <= FROZEN_MOTION)
+        held = (substeps, rejected, stalled, frozen, whole, struck)
+        return Transition(new, command, energy, measured, ee, distance, *held)
 
     def unavoidable(self, scene: Scene, points: Tensor, m: Measurement) -> Tensor:
         """(B,) bool: the body points (B, P, d) touch (surface distance <= 0) a moving physical obstacle of ``scene``
@@ -556,7 +560,7 @@ class FabricTask:
             "substeps": t.substeps,
             "rejected": t.rejected,
             "stalled": t.stalled,
-            "frozen": t.stalled & (t.substeps == 0),  # held at rest all step: the episode ends (truncated)
+            "frozen": t.frozen,  # held at rest without getting anywhere: the episode ends (truncated)
         }
 
     def check_action(self, action: Tensor, batch: int) -> tuple[Tensor, Tensor]:

@@ -191,12 +191,12 @@ class PointMassEnv(FabricEnv):
     Termination: success (|q - goal| < 0.1 m for 5 consecutive steps), or a violation (``collision`` or
     ``joint_limit_violation``; possible only in acceleration mode). Truncation: 150 steps (15 s) by
     ``gymnasium.make``'s TimeLimit (the vector env counts steps itself), or a frozen step (``info["frozen"]``:
-    the safe step held the row at rest without one accepted substep; its episode ends instead of freezing).
+    the safe step held the row at rest and no joint moved more than ``envs.core.FROZEN_MOTION`` over the step; its
+    episode ends instead of freezing).
 
     One step is 2 safe semi-implicit Euler substeps of dt = 0.05 s (``torchfabrics.integrate.safe_step``: rows near
     a boundary split theirs, ``info["substeps"]`` counts the integration steps, ``info["stalled"]`` flags a row held
-    at rest, ``info["frozen"]`` one held before any accepted substep). Any integrator and dt <= 0.1 s keep the
-    guarantee (tested).
+    at rest, ``info["frozen"]`` one frozen). Any integrator and dt <= 0.1 s keep the guarantee (tested).
 
     ``info``: ``q``, ``qd``, ``success``, ``collision``, ``joint_limit_violation``, ``struck`` (a moving obstacle
     reached it where it could not get away; never in this env's static scenes, ``envs.core``), ``min_clearance``

@@ -94,6 +94,21 @@ def test_a_colliding_draw_is_drawn_again_and_autoreset_never_wedges(monkeypatch)
         vec.reset(seed=4)
 
 
+def test_a_row_held_where_it_is_is_frozen_even_after_accepted_substeps():
+    """Explicit Euler 1e-4 from a limit with the env's rest potential: each step accepts a few substeps (the first
+    from rest raises He by 1/2 h^2 |qdd|^2 before q moves) and stalls having moved q by ~1e-18: frozen, the episode
+    truncated (it had stalled every step with 6 substeps, never ending). Semi-implicit Euler gets away."""
+    for method, frozen in (("euler", True), ("semi_implicit", False)):
+        env = gym.make("torchfabrics/PointMass-v0", dtype=torch.float64, method=method)
+        task = env.unwrapped.task
+        q = (task.lower + task.upper) / 2
+        q[0] = task.lower[0] + 1e-4
+        env.reset(seed=0, options={"q": q.tolist()})
+        *_, terminated, truncated, info = env.step(np.zeros(2))
+        assert bool(info["stalled"]) and bool(info["frozen"]) == frozen and truncated == frozen and not terminated
+        assert info["substeps"] > 0
+
+
 @pytest.mark.parametrize("offset", [1e-4, 1e-6])
 def test_a_start_next_to_a_limit_moves_away_and_a_stall_ends_the_episode(offset):
     """PointMass-v0 at rest ``offset`` from its lower x limit: the default safe step gets it away (it froze there with
