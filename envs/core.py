@@ -15,7 +15,10 @@ each returning a named result:
     command      -> Command       "target": target = clamp(goal + target_scale * a, workspace) and the fabric's
                                   inputs (goal = target, obstacles = the perceived sets); "target_gain": the
                                   same from a[:d], and a[d] sets the attractor's gain, its potential times
-                                  GAIN_RANGE ** a[d] in [1/4, 4] (input ``gain``); "acceleration":
+                                  GAIN_RANGE ** a[d] in [1/4, 4] (input ``gain``); "joint_target": the
+                                  fabric's attractor acts in joint space (``build_fabric(joint=True)``) toward
+                                  q* = mid + half a (the joint limits' middle and half range; a continuous
+                                  joint's: 0 and pi), the same barriers; "acceleration":
                                   qdd = accel_scale * a (no fabric: the baseline)
     transition   -> Transition    ``substeps`` safe integrator steps of ``dt`` (``torchfabrics.integrate``), each
                                   measured, the moving obstacles advanced by dt per substep (each substep's
@@ -75,7 +78,7 @@ from .scene import empty as empty_set
 from .scene import features as slot_features
 from .state import Scene, State
 
-ACTION_MODES = ("target", "target_gain", "acceleration")
+ACTION_MODES = ("target", "target_gain", "joint_target", "acceleration")
 RENAMED_MODES = {"potential": "target"}  # the old name, accepted with a FutureWarning (it will set the whole potential)
 GAIN_RANGE = 4.0  # "target_gain": the last action a in [-1, 1] scales the attractor's potential by GAIN_RANGE ** a
 REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
@@ -193,7 +196,7 @@ class FabricTask:
         self.safety = Safety()
         self.body = self.setup()
         self.layout = self.scene_layout()
-        fabric = self.build_fabric()
+        fabric = self.build_fabric(joint=action_mode == "joint_target")
         if action_mode == "target_gain":  # the goal's potentials scaled by the input gain (B,)
             fabric = gained(fabric, "gain")
         self.fabric = fabric.to(dtype=dtype, device=self.device)
@@ -204,8 +207,9 @@ class FabricTask:
         ``build_fabric``."""
         raise NotImplementedError
 
-    def build_fabric(self) -> Fabric:
-        """The task's fabric with inputs ``goal`` (B, d) and ``obstacles`` (``fabric_obstacles``)."""
+    def build_fabric(self, joint: bool = False) -> Fabric:
+        """The task's fabric with inputs ``goal`` (B, d) and ``obstacles`` (``fabric_obstacles``); ``joint``: its
+        attractor and damping switch on q - goal, ``goal`` (B, n) a configuration (the "joint_target" mode)."""
         raise NotImplementedError
 
     def scene_layout(self) -> tuple[Slots, ...]:
@@ -270,7 +274,7 @@ class FabricTask:
 
     @property
     def action_dim(self) -> int:
-        return {"target": self.dim, "target_gain": self.dim + 1}.get(self.action_mode, self.n)
+        return {"target": self.dim, "target_gain": self.dim + 1}.get(self.action_mode, self.n)  # joint modes: n
 
     @property
     def obs_dim(self) -> int:
@@ -431,10 +435,25 @@ class FabricTask:
         cfg = self.config
         if self.action_mode == "acceleration":
             return Command(scene.goal, {}, cfg.accel_scale * a)
+        if self.action_mode == "joint_target":  # the attractor's target in joint space; the goal stays the task's
+            return Command(scene.goal, self._inputs(self.joint_target(a), scene.obstacles), None)
         target = scene.goal + cfg.target_scale * a[..., : self.dim]
         target = torch.maximum(torch.minimum(target, self.workspace_hi), self.workspace_lo)
         gain = GAIN_RANGE ** a[..., self.dim] if self.action_mode == "target_gain" else None
         return Command(target, self._inputs(target, scene.obstacles, gain), None)
+
+    def joint_range(self) -> tuple[Tensor, Tensor]:
+        """The middle and half range (n,) of each joint's limits (a joint without finite limits: 0 and pi)."""
+        lo, hi = self.lower, self.upper
+        finite = torch.isfinite(lo) & torch.isfinite(hi)
+        mid = torch.where(finite, 0.5 * (lo + hi), torch.zeros_like(lo))
+        return mid, torch.where(finite, 0.5 * (hi - lo), torch.full_like(lo, torch.pi))
+
+    def joint_target(self, a: Tensor) -> Tensor:
+        """q* = mid + half a (B, n) for actions a (B, n) in [-1, 1] (``joint_range``); a = +-1 sets a limit itself
+        (the barriers keep q inside)."""
+        mid, half = self.joint_range()
+        return mid + half * a
 
     def _inputs(self, target: Tensor, obstacles: tuple, gain: Tensor | None = None) -> dict:
         perceived = tuple(s for g, s in zip(self.layout, obstacles, strict=True) if g.perceived)
@@ -465,7 +484,7 @@ class FabricTask:
         for k in range(cfg.substeps):
             sub = command
             if moving and command.accel is None:
-                inputs = self._inputs(command.target, now, command.inputs.get("gain"))
+                inputs = self._inputs(command.inputs["goal"], now, command.inputs.get("gain"))
                 sub = command._replace(inputs=inputs) if k else command
                 whole = whole & (first.barriers > 0).all(-1)  # an overrun row: the eager step holds it
             q, qd, first, report = self._substep(q, qd, first, sub, fast)

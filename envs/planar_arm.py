@@ -11,7 +11,7 @@ from torch import Tensor
 from torchfabrics import checks
 from torchfabrics.components import Spheres, closest_on_segments, segment_gaps
 from torchfabrics.fabric import Fabric
-from torchfabrics.maps import TaskMap
+from torchfabrics.maps import Identity, TaskMap
 from torchfabrics.presets import PlanarArmFabric, planar_arm_fabric
 from torchfabrics.robots import PlanarArm
 
@@ -128,10 +128,10 @@ class PlanarArmTask(FabricTask):
         """The floor barrier's points (``body.points_map``)."""
         return self.body.points_map
 
-    def build_fabric(self) -> Fabric:
+    def build_fabric(self, joint: bool = False) -> Fabric:
         b = self.body
         config = preset_config(PlanarArmFabric, self.config)
-        return planar_arm_fabric(b.arm, config, b.ee_map, b.joints_map, b.points_map)
+        return planar_arm_fabric(b.arm, config, Identity() if joint else b.ee_map, b.joints_map, b.points_map)
 
     def end_effector(self, q: Tensor) -> Tensor:
         return self.body.ee_map(q)
@@ -224,6 +224,8 @@ class PlanarArmEnv(FabricEnv):
     a = 0 is the greedy policy. The attractor (eq. 124-125) has k = 10, a = 10, m = 2 / 0.3, a_m = 0.75.
     ``action_mode="target_gain"``: one more action, the attractor's gain: its potential times 4 ** a[-1] (input
     ``gain``; ``envs.core``).
+    ``action_mode="joint_target"``: ``Box(-1, 1, (3,))``, a configuration q* = mid + half a (the joint limits'
+    middle and half range) that the same fabric's attractor pulls toward in joint space (the barriers unchanged).
     ``action_mode="acceleration"``: ``Box(-1, 1, (3,))``, joint accelerations qdd = 4 a rad/s^2, no fabric.
     Out-of-box actions are clipped and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise
     ValueError.

@@ -94,8 +94,8 @@ class PointMassTask(FabricTask):
         limit, workspace = torch.full((2,), c.limit, **kw), torch.full((2,), c.workspace, **kw)
         return Body(-limit, limit, -workspace, workspace, max(c.circle_radius, c.extra_radius[1]))
 
-    def build_fabric(self) -> Fabric:
-        return point_mass_fabric(preset_config(PointMassFabric, self.config))
+    def build_fabric(self, joint: bool = False) -> Fabric:
+        return point_mass_fabric(preset_config(PointMassFabric, self.config))  # q is the position: joint or not
 
     def end_effector(self, q: Tensor) -> Tensor:
         return q
@@ -158,7 +158,9 @@ class PointMassEnv(FabricEnv):
 
     a = 0 is the greedy policy (target = goal). The potential is the attractor of eq. 124-125 (k = 5,
     a = 10, m = 2 / 0.3, a_m = 0.75) on x = q - target. ``action_mode="target_gain"``: one more action, the
-    attractor's gain: its potential times 4 ** a[-1] (input ``gain``; ``envs.core``). ``action_mode="acceleration"``:
+    attractor's gain: its potential times 4 ** a[-1] (input ``gain``; ``envs.core``). ``action_mode="joint_target"``:
+    target = limit a (the box [-limit, limit]^2 its corners at a = +-1), not offset from the goal (q is the position).
+    ``action_mode="acceleration"``:
     the same Box, with qdd = 4 a m/s^2 and no fabric (the baseline; nothing prevents violations). Out-of-box actions
     are clipped to [-1, 1] and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise ValueError.
 

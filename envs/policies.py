@@ -94,7 +94,8 @@ class Adversary:
     """Mixed adversarial actions for the guarantee tests: per env a plan among {nearest obstacle's center,
     beyond the limit corner, far away, uniform, bang-bang} held for a geometric number of steps (mean 10),
     while every fifth env switches plans every step. In acceleration mode the plan's target becomes a full
-    acceleration toward it."""
+    acceleration toward it; in joint_target mode the aimed plans set joint targets at the nearest limits (the
+    first) or the opposite ones (sweeping the arm across its workspace)."""
 
     def __init__(self, num_envs: int, seed: int = 0):
         self.gen = torch.Generator().manual_seed(seed)
@@ -106,7 +107,11 @@ class Adversary:
         switch = self.always | (torch.rand(B, generator=self.gen) < 0.1)
         self.plan = torch.where(switch, torch.randint(0, 5, (B,), generator=self.gen), self.plan)
         targets = adversarial_targets(task, state)[torch.arange(B), self.plan.clamp(max=2)]
-        if task.action_mode != "acceleration":  # the target there (in target_gain mode pulled as hard as allowed)
+        if task.action_mode == "joint_target":  # press into the nearest limits (plan 0) or swing to the opposite ones
+            mid, half = task.joint_range()
+            toward = torch.sign((state.q - mid) / half)
+            aimed = torch.where(self.plan.to(task.device)[:, None] == 0, toward, -toward)
+        elif task.action_mode != "acceleration":  # the target there (in target_gain mode pulled as hard as allowed)
             aimed = target_action(task, state, targets)
         else:  # push the end effector (or the configuration, for a point) toward the target
             aimed = torch.sign(targets - task.end_effector(state.q))

@@ -24,7 +24,7 @@ from torch import Tensor
 from torchfabrics import checks, tree
 from torchfabrics.components import Boxes, Planes, Points, Spheres
 from torchfabrics.fabric import Fabric
-from torchfabrics.maps import TaskMap
+from torchfabrics.maps import Identity, TaskMap
 from torchfabrics.presets import ReachingFabric, reaching_fabric
 from torchfabrics.robots import Robot
 
@@ -440,10 +440,10 @@ class RobotReachTask(FabricTask):
         against static sets)."""
         return smallest(gaps(sets, self.body_points(q), self.sphere_radii, self.body.fixed)) >= margin
 
-    def build_fabric(self) -> Fabric:
+    def build_fabric(self, joint: bool = False) -> Fabric:
         b = self.body
         config = preset_config(ReachingFabric, self.config)
-        return reaching_fabric(b.robot, config, points=b.points_map, end_effector=b.ee_map)
+        return reaching_fabric(b.robot, config, points=b.points_map, end_effector=Identity() if joint else b.ee_map)
 
     def end_effector(self, q: Tensor) -> Tensor:
         return self.body.ee_map(q)

@@ -86,7 +86,7 @@ def test_greedy_evaluation_matches_the_env_harness():
     assert metrics.success == pytest.approx(success.mean(), abs=1e-12)
     assert metrics.collision == 0 and metrics.violation == 0  # the fabric keeps every episode interior
     assert metrics.min_clearance > 0 and 0 < metrics.time_to_goal <= 15.0  # 150 steps of 0.1 s
-    with pytest.raises(ValueError, match="needs a fabric action mode, not action_mode='acceleration'"):
+    with pytest.raises(ValueError, match="needs a target action mode, not action_mode='acceleration'"):
         evaluate(GREEDY, ENV, {"action_mode": "acceleration"}, episodes, seed)
     gained = evaluate(GREEDY, ENV, {"action_mode": "target_gain"}, episodes, seed)  # gain action 0: the same agent
     assert (gained.success, gained.time_to_goal) == (metrics.success, metrics.time_to_goal)

@@ -53,9 +53,10 @@ def _check_policy(policy: Policy | str, env_kwargs: dict[str, Any]) -> None:
     if isinstance(policy, str):
         if policy != GREEDY:
             raise ValueError(f"policy must be an SB3 model, an RLlibPolicy or {GREEDY!r}; got {policy!r}")
-        if env_kwargs.get("action_mode", "target") == "acceleration":
-            raise ValueError("the greedy policy (action 0 = target at the goal) needs a fabric action mode, not "
-                             "action_mode='acceleration'")  # fmt: skip
+        mode = env_kwargs.get("action_mode", "target")
+        if mode not in ("target", "target_gain"):
+            raise ValueError("the greedy policy (action 0 = target at the goal) needs a target action mode, not "
+                             f"action_mode={mode!r}")  # fmt: skip
     elif not callable(getattr(policy, "predict", None)):
         raise TypeError(f"policy must be an SB3 model, an RLlibPolicy or {GREEDY!r}; got {type(policy).__name__}")
 
