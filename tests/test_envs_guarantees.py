@@ -4,7 +4,7 @@ action comes to rest; the same harness in acceleration mode does violate (so the
 import numpy as np
 import pytest
 
-from torchfabrics.envs import PlanarArmVectorEnv, PointMassVectorEnv
+from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv, ReachVectorEnv
 from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import mixed
 
@@ -21,6 +21,21 @@ def test_no_action_violates_in_target_mode(env_class, num_envs, steps):
     assert result.violations == 0
     # measured, not assumed: every state of every substep stayed strictly inside
     assert result.min_clearance > 0 and result.min_limit_margin > 0
+
+
+# (vector env, num_envs, vector steps): 2.5-3e4 env steps each, for the other fabric action modes on every env
+AGENT_CASES = [(PointMassVectorEnv, 512, 60), (PlanarArmVectorEnv, 256, 100), (PandaReachVectorEnv, 256, 100),
+               (ReachVectorEnv, 256, 100)]  # fmt: skip
+
+
+@pytest.mark.parametrize("mode", ["target_gain", "joint_target"])
+@pytest.mark.parametrize(("env_class", "num_envs", "steps"), AGENT_CASES, ids=lambda v: getattr(v, "__name__", str(v)))
+def test_no_action_violates_in_the_other_fabric_modes(mode, env_class, num_envs, steps):
+    """target_gain: the adversary pulls as hard as allowed toward targets inside obstacles and past the limits;
+    joint_target: it presses into the nearest joint limits or sweeps the arm to the opposite ones."""
+    result = stress(env_class(num_envs=num_envs, action_mode=mode), mixed(num_envs, seed=1), steps, seed=3)
+    assert result.steps >= 25_000 and result.raises == result.violations == 0
+    assert result.min_clearance > 0 and result.min_limit_margin > 0  # measured: every substep stayed inside
 
 
 @pytest.mark.parametrize(("env_class", "num_envs", "steps"), CASES, ids=["PointMass", "PlanarArm"])

@@ -1,7 +1,8 @@
 """The "joint_target" action mode: the agent sets a configuration q* = mid + half a (the joint limits' middle and half
 range) and the same fabric, its attractor and damping switch on q - q*, moves there: the same barriers, so no action
-crosses a limit or enters an obstacle (the guarantee harness, its adversary pressing into the limits and sweeping the
-arm across its workspace), and a held target that the barriers do not block is reached and held."""
+crosses a limit or enters an obstacle (the guarantee harness in ``test_envs_guarantees.py``, its adversary pressing
+into the limits and sweeping the arm across its workspace), and a held target that the barriers do not block is
+reached and held."""
 
 import gymnasium as gym
 import numpy as np
@@ -10,9 +11,6 @@ import torch
 from gymnasium.utils.env_checker import check_env
 
 import torchfabrics.envs as tfe
-from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv, ReachVectorEnv
-from torchfabrics.envs.harness import stress
-from torchfabrics.envs.policies import mixed
 from torchfabrics.train import GREEDY, evaluate
 
 
@@ -51,14 +49,3 @@ def test_a_held_free_target_is_reached_and_held(env_id):
     with pytest.raises(ValueError, match="needs a target action mode, not action_mode='joint_target'"):
         evaluate(GREEDY, env_id, {"action_mode": "joint_target"}, 1, 0)
 
-
-# (vector env, num_envs, vector steps): 2.5-3e4 env steps each
-CASES = [(PointMassVectorEnv, 512, 60), (PlanarArmVectorEnv, 256, 100), (PandaReachVectorEnv, 256, 100),
-         (ReachVectorEnv, 256, 100)]  # fmt: skip
-
-
-@pytest.mark.parametrize(("env_class", "num_envs", "steps"), CASES, ids=lambda v: getattr(v, "__name__", str(v)))
-def test_no_action_violates_in_joint_target_mode(env_class, num_envs, steps):
-    result = stress(env_class(num_envs=num_envs, action_mode="joint_target"), mixed(num_envs, seed=1), steps, seed=3)
-    assert result.steps >= 25_000 and result.raises == result.violations == 0
-    assert result.min_clearance > 0 and result.min_limit_margin > 0

@@ -1,7 +1,7 @@
 """The "target_gain" action mode: the agent sets the attractor's target and how hard it pulls (the goal's potential
 times GAIN_RANGE ** a in [1/4, 4], ``presets.gained``). With the gain action at 0 it is the target mode exactly; a
-stronger pull gets closer sooner; under the guarantee harness (its adversary pulling as hard as allowed toward
-targets inside obstacles and past the limits) no action crosses a limit or enters an obstacle."""
+stronger pull gets closer sooner. Its guarantee harness (the adversary pulling as hard as allowed toward targets
+inside obstacles and past the limits): ``test_envs_guarantees.py``."""
 
 import gymnasium as gym
 import numpy as np
@@ -9,10 +9,7 @@ import pytest
 from gymnasium.utils.env_checker import check_env
 
 import torchfabrics.envs as tfe
-from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv, ReachVectorEnv
 from torchfabrics.envs.core import GAIN_RANGE
-from torchfabrics.envs.harness import stress
-from torchfabrics.envs.policies import mixed
 from torchfabrics.train import load_config
 
 IDS = sorted(tfe.ENVS)
@@ -40,18 +37,6 @@ def test_gain_zero_is_the_target_mode_and_a_stronger_pull_gets_closer_sooner(env
             *_, info = gained.step(action)
         distances.append(float(info["distance"]))
     assert distances[1] < 0.9 * distances[0], distances
-
-
-# (vector env, num_envs, vector steps): 2.5-3e4 env steps each
-CASES = [(PointMassVectorEnv, 512, 60), (PlanarArmVectorEnv, 256, 100), (PandaReachVectorEnv, 256, 100),
-         (ReachVectorEnv, 256, 100)]  # fmt: skip
-
-
-@pytest.mark.parametrize(("env_class", "num_envs", "steps"), CASES, ids=lambda v: getattr(v, "__name__", str(v)))
-def test_no_action_violates_in_target_gain_mode(env_class, num_envs, steps):
-    result = stress(env_class(num_envs=num_envs, action_mode="target_gain"), mixed(num_envs, seed=1), steps, seed=3)
-    assert result.steps >= 25_000 and result.raises == result.violations == 0
-    assert result.min_clearance > 0 and result.min_limit_margin > 0  # measured: every substep stayed inside
 
 
 def test_the_renamed_potential_mode_warns_and_is_the_target_mode():
