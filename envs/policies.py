@@ -106,17 +106,18 @@ class Adversary:
         B = state.q.shape[0]
         switch = self.always | (torch.rand(B, generator=self.gen) < 0.1)
         self.plan = torch.where(switch, torch.randint(0, 5, (B,), generator=self.gen), self.plan)
-        targets = adversarial_targets(task, state)[torch.arange(B), self.plan.clamp(max=2)]
+        plan = self.plan.to(task.device)[:, None]
         if task.action_mode == "joint_target":  # press into the nearest limits (plan 0) or swing to the opposite ones
             mid, half = task.joint_range()
             toward = torch.sign((state.q - mid) / half)
-            aimed = torch.where(self.plan.to(task.device)[:, None] == 0, toward, -toward)
-        elif task.action_mode != "acceleration":  # the target there (in target_gain mode pulled as hard as allowed)
-            aimed = target_action(task, state, targets)
-        else:  # push the end effector (or the configuration, for a point) toward the target
-            aimed = torch.sign(targets - task.end_effector(state.q))
-            aimed = aimed.repeat(1, -(-task.action_dim // aimed.shape[-1]))[:, : task.action_dim]  # (B, A)
-        plan = self.plan.to(task.device)[:, None]
+            aimed = torch.where(plan == 0, toward, -toward)
+        else:
+            targets = adversarial_targets(task, state)[torch.arange(B), self.plan.clamp(max=2)]
+            if task.action_mode != "acceleration":  # the target there (in target_gain mode pulled as hard as allowed)
+                aimed = target_action(task, state, targets)
+            else:  # push the end effector (or the configuration, for a point) toward the target
+                aimed = torch.sign(targets - task.end_effector(state.q))
+                aimed = aimed.repeat(1, -(-task.action_dim // aimed.shape[-1]))[:, : task.action_dim]  # (B, A)
         noise = torch.where(plan == 3, uniform(task, state, self.gen), bang_bang(task, state, self.gen))
         return torch.where(plan < 3, aimed, noise)
 
