@@ -64,13 +64,14 @@ def random_config(task_class, gen: torch.Generator) -> dict:
 
 @pytest.mark.parametrize("task_class", [PointMassTask, PlanarArmTask], ids=["PointMass", "PlanarArm"])
 def test_random_valid_configs_and_near_boundary_starts_never_violate(task_class):
-    """3 random configs (any integrator, dt up to the documented maximum 0.1, damping down to the paper's 0.01, gains
-    up to 20, no rest barrier in 30 %; the second in target_gain mode), each with 32 starts near a limit under the
-    mixed adversary for 25 steps (longer runs per documented option: ``python -m bench.bench_safety``)."""
+    """4 random configs (any integrator, dt up to the documented maximum 0.1, damping down to the paper's 0.01, gains
+    up to 20, no rest barrier in 30 %; the second in target_gain mode, the fourth in joint_target mode), each with 32
+    starts near a limit under the mixed adversary for 25 steps (longer runs per documented option:
+    ``python -m bench.bench_safety``)."""
     gen = torch.Generator().manual_seed(7)
-    for trial in range(3):
+    for trial in range(4):
         config = random_config(task_class, gen)
-        mode = ("target", "target_gain")[trial % 2]  # the agent setting the gain too, in the middle trial
+        mode = ("target", "target_gain", "target", "joint_target")[trial]  # the gain too; a configuration
         task = task_class(action_mode=mode, **config)
         keys = torch.arange(32) + 1000 * trial
         q, _ = near_boundary_starts(task, keys, gen)
