@@ -70,7 +70,7 @@ def main() -> None:
         for _ in range(10):  # mid-episode states (the first step from rest rejects more: see the table above)
             env.step(np.zeros((256, env.task.action_dim)))
         task, state = env.task, env.state
-        inputs = task.command(state.scene, torch.zeros(256, task.action_dim, dtype=task.dtype)).inputs
+        inputs = task.command(state, torch.zeros(256, task.action_dim, dtype=task.dtype)).inputs
         with torch.no_grad():  # CPU time of this thread: robust to the other core's load
             plain = medians(lambda t=task, s=state, i=inputs: plain_steps(t, s, i), 2.0)[1]
             safe = medians(lambda t=task, s=state, i=inputs: safe_steps(t, s, i), 2.0)[1]

@@ -19,7 +19,10 @@ class TaskConfig:
     substeps: int  # integrator steps per env step
     method: str = "semi_implicit"  # torchfabrics integrator: "semi_implicit" = 1 fabric evaluation per substep
     target_scale: float = 1.0  # target modes: target = goal + target_scale * a (m)
-    accel_scale: float = 1.0  # acceleration mode: qdd = accel_scale * a
+    accel_scale: float = 1.0  # acceleration mode: qdd = accel_scale * a; the bound of joint_pd's and ee_delta's qdd
+    pd_gain: float = 25.0  # joint_pd, ee_delta: the PD law's stiffness (1/s^2; damping 2 sqrt(pd_gain), critical)
+    ee_scale: float = 0.1  # ee_delta: the end-effector target x* = ee + ee_scale * a (m)
+    ik_damping: float = 0.05  # ee_delta: the damped least squares' damping (m)
     speed_scale: float = 2.0  # observed velocity tanh(qd / speed_scale)
     success_radius: float = 0.1  # m
     hold_steps: int = 5  # steps within the success radius that make a success
@@ -33,7 +36,8 @@ class TaskConfig:
         with ``self.check_fields``)."""
         check_fields(
             self,
-            positive=("dt", "target_scale", "accel_scale", "speed_scale", "success_radius"),
+            positive=("dt", "target_scale", "accel_scale", "pd_gain", "ee_scale", "ik_damping", "speed_scale")
+            + ("success_radius",),
             non_negative=("success_bonus", "collision_penalty"),
             counts=("substeps", "hold_steps", "max_episode_steps"),
         )

@@ -18,8 +18,14 @@ each returning a named result:
                                   GAIN_RANGE ** a[d] in [1/4, 4] (input ``gain``); "joint_target": the
                                   fabric's attractor acts in joint space (``build_fabric(joint=True)``) toward
                                   q* = mid + half a (the joint limits' middle and half range; a continuous
-                                  joint's: 0 and pi), the same barriers; "acceleration":
-                                  qdd = accel_scale * a (no fabric: the baseline)
+                                  joint's: 0 and pi), the same barriers. The baselines, no fabric (a violation
+                                  ends the episode with the collision penalty): "acceleration":
+                                  qdd = accel_scale * a; "joint_pd": the PD law
+                                  qdd = pd_gain (q* - q) - 2 sqrt(pd_gain) qd toward the same q*, saturated at
+                                  +-accel_scale per joint; "ee_delta": the end-effector target
+                                  x* = clamp(ee + ee_scale * a, workspace) through damped least squares,
+                                  q* = q + J^T (J J^T + ik_damping^2 I)^-1 (x* - ee) at the step's start, then
+                                  the same PD law
     transition   -> Transition    ``substeps`` safe integrator steps of ``dt`` (``torchfabrics.integrate``), each
                                   measured, the moving obstacles advanced by dt per substep (each substep's
                                   inputs are the obstacles at its start); the new state (its scene one step later,
@@ -48,6 +54,7 @@ point) or the robot is pinned at a joint limit (limit margin <= ``PINNED`` rad a
 from __future__ import annotations
 
 import warnings
+from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass
 from typing import NamedTuple
@@ -78,7 +85,8 @@ from .scene import empty as empty_set
 from .scene import features as slot_features
 from .state import Scene, State
 
-ACTION_MODES = ("target", "target_gain", "joint_target", "acceleration")
+ACTION_MODES = ("target", "target_gain", "joint_target", "acceleration", "joint_pd", "ee_delta")
+BASELINE_MODES = ("acceleration", "joint_pd", "ee_delta")  # no fabric: the action sets a control law qdd(q, qd)
 RENAMED_MODES = {"potential": "target"}  # the old name, accepted with a FutureWarning (it will set the whole potential)
 GAIN_RANGE = 4.0  # "target_gain": the last action a in [-1, 1] scales the attractor's potential by GAIN_RANGE ** a
 REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
@@ -115,9 +123,9 @@ class Body:
 class Command(NamedTuple):
     """What the actions ask of a step."""
 
-    target: Tensor  # (B, d) the attractor's target (the goal in acceleration mode)
-    inputs: dict  # the fabric's per-call inputs (target modes; {} otherwise)
-    accel: Tensor | None  # (B, n) the commanded acceleration (acceleration mode; None otherwise)
+    target: Tensor  # (B, d) the attractor's target (ee_delta: x*; the goal in the joint and acceleration modes)
+    inputs: dict  # the fabric's per-call inputs (fabric modes; {} otherwise)
+    control: Callable[[Tensor, Tensor], Tensor] | None  # the baselines' qdd = control(q, qd) (B, n); None: the fabric
 
 
 class Measurement(NamedTuple):
@@ -137,7 +145,7 @@ class Transition(NamedTuple):
 
     state: State  # after the step, its hold counter updated
     command: Command
-    energy: Tensor  # (B,) He + psi at the start state under this step's potential (1/2 |qd|^2 in acceleration mode)
+    energy: Tensor  # (B,) He + psi at the start state under this step's potential (1/2 |qd|^2 in the baseline modes)
     measurement: Measurement  # the worst over the step's substeps
     end_effector: Tensor  # (B, d) at the new state
     distance: Tensor  # (B,) end effector to goal at the new state (m)
@@ -274,7 +282,8 @@ class FabricTask:
 
     @property
     def action_dim(self) -> int:
-        return {"target": self.dim, "target_gain": self.dim + 1}.get(self.action_mode, self.n)  # joint modes: n
+        dims = {"target": self.dim, "target_gain": self.dim + 1, "ee_delta": self.dim}
+        return dims.get(self.action_mode, self.n)  # the joint modes and acceleration: n
 
     @property
     def obs_dim(self) -> int:
@@ -429,18 +438,42 @@ class FabricTask:
             self.step_info(transition, termination, clipped),
         )
 
-    def command(self, scene: Scene, a: Tensor) -> Command:
-        """What actions a (B, A) in [-1, 1] command in the ``scene``s (module docstring); the inputs are the
-        obstacles at the scene's time (the step's first substep)."""
-        cfg = self.config
+    def command(self, state: State, a: Tensor) -> Command:
+        """What actions a (B, A) in [-1, 1] command from ``state`` (module docstring); the inputs are the obstacles at
+        the scene's time (the step's first substep)."""
+        cfg, scene = self.config, state.scene
         if self.action_mode == "acceleration":
-            return Command(scene.goal, {}, cfg.accel_scale * a)
+            accel = cfg.accel_scale * a
+            return Command(scene.goal, {}, lambda q, qd: accel)
+        if self.action_mode == "joint_pd":
+            return Command(scene.goal, {}, self.pd_law(self.joint_target(a)))
+        if self.action_mode == "ee_delta":
+            ee, J = self.end_effector_jacobian(state.q)
+            target = torch.maximum(torch.minimum(ee + cfg.ee_scale * a, self.workspace_hi), self.workspace_lo)
+            JJ = J @ J.transpose(-1, -2) + cfg.ik_damping**2 * torch.eye(self.dim, dtype=J.dtype, device=J.device)
+            step = (J.transpose(-1, -2) @ torch.linalg.solve(JJ, (target - ee).unsqueeze(-1))).squeeze(-1)
+            return Command(target, {}, self.pd_law(state.q + step))
         if self.action_mode == "joint_target":  # the attractor's target in joint space; the goal stays the task's
             return Command(scene.goal, self._inputs(self.joint_target(a), scene.obstacles), None)
         target = scene.goal + cfg.target_scale * a[..., : self.dim]
         target = torch.maximum(torch.minimum(target, self.workspace_hi), self.workspace_lo)
         gain = GAIN_RANGE ** a[..., self.dim] if self.action_mode == "target_gain" else None
         return Command(target, self._inputs(target, scene.obstacles, gain), None)
+
+    def pd_law(self, target: Tensor) -> Callable[[Tensor, Tensor], Tensor]:
+        """The baselines' tracking law toward joint targets q* (B, n): qdd = pd_gain (q* - q) - 2 sqrt(pd_gain) qd
+        (critically damped), saturated at +-accel_scale per joint (the acceleration mode's bound)."""
+        kp, bound = self.config.pd_gain, self.config.accel_scale
+        kd = 2.0 * kp**0.5
+        return lambda q, qd: (kp * (target - q) - kd * qd).clamp(-bound, bound)
+
+    def end_effector_jacobian(self, q: Tensor) -> tuple[Tensor, Tensor]:
+        """The end effector (B, d) at q (B, n) and its Jacobian (B, d, n) (autograd through ``end_effector``)."""
+        with torch.enable_grad():
+            q = q.detach().requires_grad_(True)
+            ee = self.end_effector(q)
+            rows = [torch.autograd.grad(ee[:, i].sum(), q, retain_graph=i + 1 < self.dim)[0] for i in range(self.dim)]
+        return ee.detach(), torch.stack(rows, -2)
 
     def joint_range(self) -> tuple[Tensor, Tensor]:
         """The middle and half range (n,) of each joint's limits (a joint without finite limits: 0 and pi)."""
@@ -468,11 +501,11 @@ class FabricTask:
         obstacles where they are then). ``fast=True`` takes every substep whole without retrying (pure tensor code,
         what the compiled step runs): its result equals the safe step's exactly where ``whole``."""
         cfg, scene, moving = self.config, state.scene, self.moving
-        command, q, qd = self.command(scene, a), state.q, state.qd
+        command, q, qd = self.command(state, a), state.q, state.qd
         substeps = torch.zeros(q.shape[0], dtype=torch.int64, device=q.device)
         rejected, stalled = torch.zeros_like(substeps), torch.zeros_like(substeps, dtype=torch.bool)
         whole, struck = torch.ones_like(stalled), torch.zeros_like(stalled)
-        if command.accel is None:
+        if command.control is None:
             # a moving obstacle may have reached a row in an earlier step (struck): the safe step holds it, no raise
             with unchecked() if moving else nullcontext():
                 first = evaluate(self.fabric, q, qd, command.inputs)
@@ -483,7 +516,7 @@ class FabricTask:
         now = scene.obstacles  # the obstacles at the substep's start
         for k in range(cfg.substeps):
             sub = command
-            if moving and command.accel is None:
+            if moving and command.control is None:
                 inputs = self._inputs(command.inputs["goal"], now, command.inputs.get("gain"))
                 sub = command._replace(inputs=inputs) if k else command
                 whole = whole & (first.barriers > 0).all(-1)  # an overrun row: the eager step holds it
@@ -532,9 +565,9 @@ class FabricTask:
         """One integrator step of ``dt`` from (q, qd) with the fabric's evaluation ``first`` there (None without a
         fabric, and so in the result). A fast step counts a failed acceptance test as a rejection, without retrying."""
         cfg, once = self.config, torch.ones(q.shape[0], dtype=torch.int64, device=q.device)
-        if command.accel is not None:
-            qdd = command.accel
-            q, qd = INTEGRATORS[cfg.method](lambda *_: qdd, q, qd, cfg.dt, {}, qdd)
+        if command.control is not None:
+            law = command.control
+            q, qd = INTEGRATORS[cfg.method](lambda q, qd, **_: law(q, qd), q, qd, cfg.dt, {}, law(q, qd))
             report = StepReport(once, torch.zeros_like(once), torch.zeros_like(once, dtype=torch.bool))
             return SafeStep(q, qd, None, report)
         if fast:

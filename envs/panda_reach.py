@@ -196,6 +196,9 @@ class PandaReachEnv(FabricEnv):
     ``action_mode="joint_target"``: ``Box(-1, 1, (7,))``, a configuration q* = mid + half a (the joint limits'
     middle and half range) that the same fabric's attractor pulls toward in joint space (the barriers unchanged).
     ``action_mode="acceleration"``: ``Box(-1, 1, (7,))``, joint accelerations qdd = 5 a rad/s^2, no fabric.
+    ``"joint_pd"``: ``Box(-1, 1, (7,))``, the joint_target mode's q* tracked by qdd = 25 (q* - q) - 10 qd (saturated at
+    5 rad/s^2), no fabric; ``"ee_delta"``: ``Box(-1, 1, (3,))``, a hand target x* = ee + 0.1 a (m) through damped least
+    squares and the same law, no fabric (``envs.core``).
     Out-of-box actions are clipped and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise
     ValueError.
 
@@ -260,7 +263,7 @@ class PandaReachEnv(FabricEnv):
 
     Termination: success (TCP within 0.05 m of the goal for 5 consecutive steps), a violation (``collision``: a
     link sphere inside an obstacle or two spheres of a self-collision pair touching, that the robot could have
-    avoided; ``joint_limit_violation``; both only in acceleration mode), or ``struck`` (a moving sphere reached the
+    avoided; ``joint_limit_violation``; both only in the baseline modes), or ``struck`` (a moving sphere reached the
     robot where it could not get away: the safe step reported it overrun, or the sphere approached faster than the
     arm's speed limit there, 1.5 rad/s x the point's distance from the base, or the arm was pinned at a joint
     limit; ``envs.core``). Truncation: 100 steps (5 s), or a frozen step

@@ -53,6 +53,7 @@ class PlanarArmConfig(TaskConfig):
     points_per_link: int = 3  # floor-barrier points per link (its tip, the next joint, included)
     target_scale: float = 2.0
     accel_scale: float = 4.0
+    ee_scale: float = 0.3  # ee_delta: x* = ee + 0.3 a (m)
     speed: float = 2.0  # joint-space speed control
     attractor_gain: float = 10.0  # k of eq. 124 (paper 5): a faster arm
     damping_minimum: float = 1.0
@@ -227,6 +228,9 @@ class PlanarArmEnv(FabricEnv):
     ``action_mode="joint_target"``: ``Box(-1, 1, (3,))``, a configuration q* = mid + half a (the joint limits'
     middle and half range) that the same fabric's attractor pulls toward in joint space (the barriers unchanged).
     ``action_mode="acceleration"``: ``Box(-1, 1, (3,))``, joint accelerations qdd = 4 a rad/s^2, no fabric.
+    ``"joint_pd"``: ``Box(-1, 1, (3,))``, the joint_target mode's q* tracked by qdd = 25 (q* - q) - 10 qd (saturated at
+    4 rad/s^2), no fabric; ``"ee_delta"``: ``Box(-1, 1, (2,))``, a tip target x* = ee + 0.3 a (m) through damped least
+    squares and the same law, no fabric (``envs.core``).
     Out-of-box actions are clipped and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise
     ValueError.
 
@@ -257,7 +261,7 @@ class PlanarArmEnv(FabricEnv):
     ## Episode End
 
     Termination: success (end effector within 0.1 m of the goal for 5 consecutive steps) or a violation (a link
-    in a circle or below the floor, or a joint limit crossed; only in acceleration mode). Truncation: 150
+    in a circle or below the floor, or a joint limit crossed; only in the baseline modes). Truncation: 150
     steps (15 s), or a frozen step (see ``PointMassEnv``).
 
     One step is 4 safe semi-implicit Euler substeps of dt = 0.025 s (see ``PointMassEnv``; any integrator and

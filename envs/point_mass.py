@@ -44,6 +44,7 @@ class PointMassConfig(TaskConfig):
     workspace: float = 3.5  # targets and observations live in [-workspace, workspace]^2
     target_scale: float = 3.0
     accel_scale: float = 4.0
+    ee_scale: float = 0.5  # ee_delta: x* = ee + 0.5 a (m)
     speed: float = 2.0  # fabric speed control (paper Sec. 10.3.1)
     attractor_gain: float = 5.0  # k of eq. 124 (paper 5)
     attractor_far_weight: float = 0.3  # m_lo of eq. 125 (paper 0.3)
@@ -161,8 +162,10 @@ class PointMassEnv(FabricEnv):
     attractor's gain: its potential times 4 ** a[-1] (input ``gain``; ``envs.core``). ``action_mode="joint_target"``:
     target = limit a (the box [-limit, limit]^2 its corners at a = +-1), not offset from the goal (q is the position).
     ``action_mode="acceleration"``:
-    the same Box, with qdd = 4 a m/s^2 and no fabric (the baseline; nothing prevents violations). Out-of-box actions
-    are clipped to [-1, 1] and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise ValueError.
+    the same Box, with qdd = 4 a m/s^2 and no fabric (the baseline; nothing prevents violations). The other baselines,
+    no fabric either: ``"joint_pd"``, target = limit a tracked by qdd = 25 (target - q) - 10 qd, saturated at 4 m/s^2
+    per axis; ``"ee_delta"``, target = clip(q + 0.5 a, -3.5, 3.5) through the same law (``envs.core``). Out-of-box
+    actions are clipped to [-1, 1] and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise ValueError.
 
     ## Observation Space
 
@@ -191,7 +194,7 @@ class PointMassEnv(FabricEnv):
     ## Episode End
 
     Termination: success (|q - goal| < 0.1 m for 5 consecutive steps), or a violation (``collision`` or
-    ``joint_limit_violation``; possible only in acceleration mode). Truncation: 150 steps (15 s) by
+    ``joint_limit_violation``; possible only in the baseline modes). Truncation: 150 steps (15 s) by
     ``gymnasium.make``'s TimeLimit (the vector env counts steps itself), or a frozen step (``info["frozen"]``:
     the safe step held the row at rest and no joint moved more than ``envs.core.FROZEN_MOTION`` over the step; its
     episode ends instead of freezing).
@@ -203,7 +206,7 @@ class PointMassEnv(FabricEnv):
     ``info``: ``q``, ``qd``, ``success``, ``collision``, ``joint_limit_violation``, ``struck`` (a moving obstacle
     reached it where it could not get away; never in this env's static scenes, ``envs.core``), ``min_clearance``
     (smallest circle surface distance over the step's substeps, m), ``limit_margin`` (m), ``energy`` (He + psi
-    of the fabric at the step's start state under this step's potential; 1/2 |qd|^2 in acceleration mode),
+    of the fabric at the step's start state under this step's potential; 1/2 |qd|^2 in the baseline modes),
     ``distance``, ``target``, ``action_clipped``.
 
     ## Arguments

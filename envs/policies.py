@@ -94,8 +94,9 @@ class Adversary:
     """Mixed adversarial actions for the guarantee tests: per env a plan among {nearest obstacle's center,
     beyond the limit corner, far away, uniform, bang-bang} held for a geometric number of steps (mean 10),
     while every fifth env switches plans every step. In acceleration mode the plan's target becomes a full
-    acceleration toward it; in joint_target mode the aimed plans set joint targets at the nearest limits (the
-    first) or the opposite ones (sweeping the arm across its workspace)."""
+    acceleration toward it, in ee_delta mode the largest end-effector step toward it; in the joint_target and
+    joint_pd modes the aimed plans set joint targets at the nearest limits (the first) or the opposite ones
+    (sweeping the arm across its workspace)."""
 
     def __init__(self, num_envs: int, seed: int = 0):
         self.gen = torch.Generator().manual_seed(seed)
@@ -107,13 +108,13 @@ class Adversary:
         switch = self.always | (torch.rand(B, generator=self.gen) < 0.1)
         self.plan = torch.where(switch, torch.randint(0, 5, (B,), generator=self.gen), self.plan)
         plan = self.plan.to(task.device)[:, None]
-        if task.action_mode == "joint_target":  # press into the nearest limits (plan 0) or swing to the opposite ones
+        if task.action_mode in ("joint_target", "joint_pd"):  # press into the nearest limits (plan 0) or the opposite
             mid, half = task.joint_range()
             toward = torch.sign((state.q - mid) / half)
             aimed = torch.where(plan == 0, toward, -toward)
         else:
             targets = adversarial_targets(task, state)[torch.arange(B), self.plan.clamp(max=2)]
-            if task.action_mode != "acceleration":  # the target there (in target_gain mode pulled as hard as allowed)
+            if task.action_mode in ("target", "target_gain"):  # the target there (target_gain: pulled hardest)
                 aimed = target_action(task, state, targets)
             else:  # push the end effector (or the configuration, for a point) toward the target
                 aimed = torch.sign(targets - task.end_effector(state.q))

@@ -301,6 +301,9 @@ class ReachEnv(FabricEnv):
     ``action_mode="joint_target"``: ``Box(-1, 1, (n,))``, a configuration q* = mid + half a (the joint limits'
     middle and half range) that the same fabric's attractor pulls toward in joint space (the barriers unchanged).
     ``action_mode="acceleration"``: ``Box(-1, 1, (n,))``, joint accelerations qdd = 5 a rad/s^2, no fabric.
+    ``"joint_pd"``: ``Box(-1, 1, (n,))``, the joint_target mode's q* tracked by qdd = 25 (q* - q) - 10 qd (saturated at
+    5 rad/s^2), no fabric; ``"ee_delta"``: ``Box(-1, 1, (3,))``, a tool target x* = ee + 0.1 a (m) through damped
+    least squares and the same law, no fabric (``envs.core``).
     Out-of-box actions are clipped and flagged in ``info["action_clipped"]``; NaN/inf or a wrong shape raise.
 
     ## Observation Space
@@ -336,7 +339,7 @@ class ReachEnv(FabricEnv):
     ## Episode End
 
     Termination: success (TCP within 0.05 m of the goal for 5 consecutive steps), a violation (a link sphere
-    inside an obstacle, a self-collision pair touching, a joint limit crossed; only in acceleration mode) or
+    inside an obstacle, a self-collision pair touching, a joint limit crossed; only in the baseline modes) or
     ``struck`` (see ``PandaReachEnv``). Truncation: 100 steps (5 s) or a frozen step. One step: 1 safe semi-implicit
     Euler step of dt = 0.05 s; ``info`` as ``PandaReachEnv``'s.
 

@@ -60,7 +60,7 @@ class RobotReachConfig(TaskConfig):
     dt: float = 0.05  # integrator step: any dt <= MAX_DT keeps the guarantee (safe steps); smaller is more accurate
     substeps: int = 1
     target_scale: float = 0.5  # target = goal + 0.5 a (m)
-    accel_scale: float = 5.0  # acceleration mode: qdd = 5 a (rad/s^2)
+    accel_scale: float = 5.0  # acceleration mode: qdd = 5 a (rad/s^2); the PD baselines' bound
     speed_scale: float = 1.5  # observed velocity tanh(qd / 1.5 rad/s)
     success_radius: float = 0.05
     base_inertia: float = 0.1

@@ -1,10 +1,11 @@
 """The fabric's guarantees in discrete time: no action crosses a limit or enters an obstacle, and a held
-action comes to rest; the same harness in acceleration mode does violate (so the test can fail)."""
+action comes to rest; the same harness in the baseline modes (no fabric) does violate (so the test can fail)."""
 
 import numpy as np
 import pytest
 
 from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv, ReachVectorEnv
+from torchfabrics.envs.core import BASELINE_MODES
 from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import mixed
 
@@ -38,12 +39,15 @@ def test_no_action_violates_in_the_other_fabric_modes(mode, env_class, num_envs,
     assert result.min_clearance > 0 and result.min_limit_margin > 0  # measured: every substep stayed inside
 
 
+@pytest.mark.parametrize("mode", BASELINE_MODES)
 @pytest.mark.parametrize(("env_class", "num_envs", "steps"), CASES, ids=["PointMass", "PlanarArm"])
-def test_the_same_harness_violates_in_acceleration_mode(env_class, num_envs, steps):
-    env = env_class(num_envs=num_envs, action_mode="acceleration")
+def test_the_same_harness_violates_in_every_baseline_mode(mode, env_class, num_envs, steps):
+    """No fabric: raw accelerations, joint targets tracked by PD, end-effector targets through IK and PD (measured:
+    3.3 / 1.9 / 1.3 % of the steps violate on PointMass, 8.4 / 4.1 / 2.2 % on PlanarArm)."""
+    env = env_class(num_envs=num_envs, action_mode=mode)
     result = stress(env, mixed(num_envs, seed=1), steps // 4, seed=3)
     assert result.raises == 0  # no fabric is evaluated: violations are measured from the state
-    assert result.violations > 0.01 * result.steps  # > 1 % of the steps (measured: several %)
+    assert result.violations > 0.005 * result.steps
     assert result.min_clearance < 0 or result.min_limit_margin < 0
 
 

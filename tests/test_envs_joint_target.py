@@ -27,7 +27,7 @@ def test_the_action_is_a_configuration_the_fabric_goes_to(env_id):
     assert torch.allclose(top, torch.where(torch.isfinite(task.upper), task.upper, torch.pi), rtol=0, atol=1e-6)
     env.reset(seed=0)
     scene = env.unwrapped.state.scene
-    command = task.command(scene, a[None])  # the fabric's goal is q*; the task's goal (reward, success) stays
+    command = task.command(env.unwrapped.state, a[None])  # the fabric's goal is q*; the task's (reward, success) stays
     assert torch.equal(command.inputs["goal"], task.joint_target(a[None])) and torch.equal(command.target, scene.goal)
 
 

@@ -213,7 +213,7 @@ def test_the_cloud_lies_on_the_surfaces_and_replaces_them_for_the_fabric():
     d = torch.cat([s.signed_distance(cloud.points) for s in true], -1).amin(-1)  # (B, N)
     assert float(d[cloud.active].abs().max()) < 1e-3
     assert float(table.signed_distance(cloud.points)[cloud.active].min()) > 1e-3  # no point of the table
-    inputs = task.command(state.scene, torch.zeros(4, 3)).inputs["obstacles"]
+    inputs = task.command(state, torch.zeros(4, 3)).inputs["obstacles"]
     assert [type(s) for s in inputs] == [Planes, Points]
     assert task.obs_dim == 2 * 7 + 9 + 5 + 256 * 5
 

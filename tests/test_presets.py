@@ -77,7 +77,7 @@ def test_the_envs_fabrics_are_the_presets(task_class):
     """Same terms, same constants: an env's fabric and its preset built from the env's config agree on a step."""
     task = task_class(dtype=D)
     state, _ = task.reset(torch.arange(4))
-    inputs = task.command(state.scene, torch.zeros(4, task.action_dim, dtype=D)).inputs
+    inputs = task.command(state, torch.zeros(4, task.action_dim, dtype=D)).inputs
     preset = {
         PointMassTask: lambda: point_mass_fabric(preset_config(PointMassFabric, task.config)),
         PlanarArmTask: lambda: planar_arm_fabric(task.body.arm, preset_config(PlanarArmFabric, task.config)),
