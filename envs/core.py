@@ -15,7 +15,10 @@ each returning a named result:
     command      -> Command       "target": target = clamp(goal + target_scale * a, workspace) and the fabric's
                                   inputs (goal = target, obstacles = the perceived sets); "target_gain": the
                                   same from a[:d], and a[d] sets the attractor's gain, its potential times
-                                  GAIN_RANGE ** a[d] in [1/4, 4] (input ``gain``); "joint_target": the
+                                  GAIN_RANGE ** a[d] in [1/4, 4] (input ``gain``); "potential": the target
+                                  and gain from a[:d + 1], and a[d + 1] the weight of the posture term (eq.
+                                  161-163), its metric and forces times GAIN_RANGE ** a[d + 1] (input
+                                  ``posture``, ``presets.weighted``; arms only); "joint_target": the
                                   fabric's attractor acts in joint space (``build_fabric(joint=True)``) toward
                                   q* = mid + half a (the joint limits' middle and half range; a continuous
                                   joint's: 0 and pi), the same barriers. The baselines, no fabric (a violation
@@ -53,7 +56,6 @@ point) or the robot is pinned at a joint limit (limit margin <= ``PINNED`` rad a
 
 from __future__ import annotations
 
-import warnings
 from collections.abc import Callable
 from contextlib import nullcontext
 from dataclasses import dataclass
@@ -64,7 +66,7 @@ from torch import Tensor
 
 from torchfabrics import tree
 from torchfabrics.checks import unchecked
-from torchfabrics.components import Spheres
+from torchfabrics.components import RedundancyResolution, Spheres
 from torchfabrics.fabric import Fabric
 from torchfabrics.integrate import (
     INTEGRATORS,
@@ -76,7 +78,7 @@ from torchfabrics.integrate import (
     propose,
     safe_step,
 )
-from torchfabrics.presets import gained
+from torchfabrics.presets import gained, weighted
 
 from .config import TaskConfig, make_config
 from .rng import Draws, mix
@@ -85,10 +87,9 @@ from .scene import empty as empty_set
 from .scene import features as slot_features
 from .state import Scene, State
 
-ACTION_MODES = ("target", "target_gain", "joint_target", "acceleration", "joint_pd", "ee_delta")
+ACTION_MODES = ("target", "target_gain", "potential", "joint_target", "acceleration", "joint_pd", "ee_delta")
 BASELINE_MODES = ("acceleration", "joint_pd", "ee_delta")  # no fabric: the action sets a control law qdd(q, qd)
-RENAMED_MODES = {"potential": "target"}  # the old name, accepted with a FutureWarning (it will set the whole potential)
-GAIN_RANGE = 4.0  # "target_gain": the last action a in [-1, 1] scales the attractor's potential by GAIN_RANGE ** a
+GAIN_RANGE = 4.0  # "target_gain", "potential": an action a in [-1, 1] scales a term by GAIN_RANGE ** a
 REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
 SENSED_MARGIN = 0.02  # m: a start keeps this from the sensed obstacles (nearer, the rest barriers throw the arm away)
 PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
@@ -96,13 +97,7 @@ FROZEN_MOTION = 1e-9  # rad or m: a stalled step that moved no joint further tha
 
 
 def check_action_mode(mode: str, name: str = "action_mode") -> str:
-    """``mode`` if it is one of ``ACTION_MODES``; a renamed one (``"potential"``, now ``"target"``) as its new name with
-    a FutureWarning; else a ValueError naming ``name``."""
-    if mode in RENAMED_MODES:
-        new = RENAMED_MODES[mode]
-        warnings.warn(f"{name}={mode!r} is now {new!r} (the attractor's target offset); {mode!r} will mean an action "
-                      "that sets the whole potential", FutureWarning, stacklevel=3)
-        return new
+    """``mode`` if it is one of ``ACTION_MODES``, else a ValueError naming ``name``."""
     if mode not in ACTION_MODES:
         raise ValueError(f"{name} must be one of {list(ACTION_MODES)}; got {mode!r}")
     return mode
@@ -205,8 +200,13 @@ class FabricTask:
         self.body = self.setup()
         self.layout = self.scene_layout()
         fabric = self.build_fabric(joint=action_mode == "joint_target")
-        if action_mode == "target_gain":  # the goal's potentials scaled by the input gain (B,)
+        if action_mode in ("target_gain", "potential"):  # the goal's potentials scaled by the input gain (B,)
             fabric = gained(fabric, "gain")
+        if action_mode == "potential":  # and the posture term weighted by the input posture (B,)
+            if not any(isinstance(leaf, RedundancyResolution) for leaf in fabric.leaves):
+                raise ValueError(f"action_mode='potential' sets the weight of a posture term, and {type(self).__name__}"
+                                 "'s fabric has none (a point has no posture): use 'target_gain'")  # fmt: skip
+            fabric = weighted(fabric, RedundancyResolution, "posture")
         self.fabric = fabric.to(dtype=dtype, device=self.device)
 
     # robot and scene (subclasses) ------------------------------------------------------------------
@@ -282,7 +282,7 @@ class FabricTask:
 
     @property
     def action_dim(self) -> int:
-        dims = {"target": self.dim, "target_gain": self.dim + 1, "ee_delta": self.dim}
+        dims = {"target": self.dim, "target_gain": self.dim + 1, "potential": self.dim + 2, "ee_delta": self.dim}
         return dims.get(self.action_mode, self.n)  # the joint modes and acceleration: n
 
     @property
@@ -457,8 +457,12 @@ class FabricTask:
             return Command(scene.goal, self._inputs(self.joint_target(a), scene.obstacles), None)
         target = scene.goal + cfg.target_scale * a[..., : self.dim]
         target = torch.maximum(torch.minimum(target, self.workspace_hi), self.workspace_lo)
-        gain = GAIN_RANGE ** a[..., self.dim] if self.action_mode == "target_gain" else None
-        return Command(target, self._inputs(target, scene.obstacles, gain), None)
+        inputs = self._inputs(target, scene.obstacles)
+        if self.action_mode in ("target_gain", "potential"):
+            inputs["gain"] = GAIN_RANGE ** a[..., self.dim]
+        if self.action_mode == "potential":
+            inputs["posture"] = GAIN_RANGE ** a[..., self.dim + 1]
+        return Command(target, inputs, None)
 
     def pd_law(self, target: Tensor) -> Callable[[Tensor, Tensor], Tensor]:
         """The baselines' tracking law toward joint targets q* (B, n): qdd = pd_gain (q* - q) - 2 sqrt(pd_gain) qd
@@ -488,10 +492,9 @@ class FabricTask:
         mid, half = self.joint_range()
         return mid + half * a
 
-    def _inputs(self, target: Tensor, obstacles: tuple, gain: Tensor | None = None) -> dict:
+    def _inputs(self, target: Tensor, obstacles: tuple) -> dict:
         perceived = tuple(s for g, s in zip(self.layout, obstacles, strict=True) if g.perceived)
-        inputs = {"goal": target, "obstacles": self.fabric_obstacles(perceived)}
-        return inputs if gain is None else {**inputs, "gain": gain}
+        return {"goal": target, "obstacles": self.fabric_obstacles(perceived)}
 
     def transition(self, state: State, a: Tensor, fast: bool = False) -> Transition:
         """Integrate one env step from ``state`` under actions a (B, A) in [-1, 1].
@@ -517,7 +520,7 @@ class FabricTask:
         for k in range(cfg.substeps):
             sub = command
             if moving and command.control is None:
-                inputs = self._inputs(command.inputs["goal"], now, command.inputs.get("gain"))
+                inputs = {**command.inputs, **self._inputs(command.inputs["goal"], now)}  # gains kept
                 sub = command._replace(inputs=inputs) if k else command
                 whole = whole & (first.barriers > 0).all(-1)  # an overrun row: the eager step holds it
             q, qd, first, report = self._substep(q, qd, first, sub, fast)

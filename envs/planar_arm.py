@@ -225,6 +225,8 @@ class PlanarArmEnv(FabricEnv):
     a = 0 is the greedy policy. The attractor (eq. 124-125) has k = 10, a = 10, m = 2 / 0.3, a_m = 0.75.
     ``action_mode="target_gain"``: one more action, the attractor's gain: its potential times 4 ** a[-1] (input
     ``gain``; ``envs.core``).
+    ``action_mode="potential"``: two more, the gain and the posture term's weight, its metric and forces times
+    4 ** a[-1] (input ``posture``; ``presets.weighted``).
     ``action_mode="joint_target"``: ``Box(-1, 1, (3,))``, a configuration q* = mid + half a (the joint limits'
     middle and half range) that the same fabric's attractor pulls toward in joint space (the barriers unchanged).
     ``action_mode="acceleration"``: ``Box(-1, 1, (3,))``, joint accelerations qdd = 4 a rad/s^2, no fabric.

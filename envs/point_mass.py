@@ -159,7 +159,8 @@ class PointMassEnv(FabricEnv):
 
     a = 0 is the greedy policy (target = goal). The potential is the attractor of eq. 124-125 (k = 5,
     a = 10, m = 2 / 0.3, a_m = 0.75) on x = q - target. ``action_mode="target_gain"``: one more action, the
-    attractor's gain: its potential times 4 ** a[-1] (input ``gain``; ``envs.core``). ``action_mode="joint_target"``:
+    attractor's gain: its potential times 4 ** a[-1] (input ``gain``; ``envs.core``); ``action_mode="potential"`` is
+    refused (it weights a posture term; a point has none). ``action_mode="joint_target"``:
     target = limit a (the box [-limit, limit]^2 its corners at a = +-1), not offset from the goal (q is the position).
     ``action_mode="acceleration"``:
     the same Box, with qdd = 4 a m/s^2 and no fabric (the baseline; nothing prevents violations). The other baselines,

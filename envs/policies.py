@@ -18,7 +18,8 @@ from .state import State
 
 
 def greedy(task: FabricTask, state: State, gen: torch.Generator | None = None) -> Tensor:
-    """Target = goal (action 0) in "target" mode; and gain 1 (action 0) in "target_gain" mode."""
+    """Target = goal (action 0) in "target" mode; and gain 1 in "target_gain" mode; and half the posture pull in
+    "potential" mode."""
     return torch.zeros(state.q.shape[0], task.action_dim, dtype=task.dtype, device=task.device)
 
 
@@ -84,10 +85,12 @@ def adversarial_targets(task: FabricTask, state: State) -> Tensor:
 
 
 def target_action(task: FabricTask, state: State, target: Tensor, gain: float = 1.0) -> Tensor:
-    """The action (B, A) that sets ``target`` (B, d) (clipped to the action box); in "target_gain" mode with the
-    gain action ``gain`` in [-1, 1] (1: the strongest pull)."""
+    """The action (B, A) that sets ``target`` (B, d) (clipped to the action box); in the "target_gain" and
+    "potential" modes with the gain action ``gain`` in [-1, 1] (1: the strongest pull), "potential" also with the
+    posture weight action ``gain``."""
     a = ((target - state.scene.goal) / task.config.target_scale).clamp(-1.0, 1.0)
-    return a if task.action_mode != "target_gain" else torch.cat([a, torch.full_like(a[:, :1], gain)], -1)
+    extra = task.action_dim - a.shape[-1]  # 0, 1 (gain) or 2 (gain, posture weight)
+    return torch.cat([a, torch.full_like(a[:, :1], gain).expand(-1, extra)], -1)
 
 
 class Adversary:
@@ -114,7 +117,7 @@ class Adversary:
             aimed = torch.where(plan == 0, toward, -toward)
         else:
             targets = adversarial_targets(task, state)[torch.arange(B), self.plan.clamp(max=2)]
-            if task.action_mode in ("target", "target_gain"):  # the target there (target_gain: pulled hardest)
+            if task.action_mode in ("target", "target_gain", "potential"):  # the target there, pulled hardest
                 aimed = target_action(task, state, targets)
             else:  # push the end effector (or the configuration, for a point) toward the target
                 aimed = torch.sign(targets - task.end_effector(state.q))

@@ -298,6 +298,8 @@ class ReachEnv(FabricEnv):
     ``Box(-1, 1, (3,), float32)``: target = clip(goal + 0.5 a, workspace) (m); a = 0 is the greedy policy.
     ``action_mode="target_gain"``: one more action, the attractor's gain: its potential times 4 ** a[-1] (input
     ``gain``; ``envs.core``).
+    ``action_mode="potential"``: two more, the gain and the posture term's weight, its metric and forces times
+    4 ** a[-1] (input ``posture``; ``presets.weighted``).
     ``action_mode="joint_target"``: ``Box(-1, 1, (n,))``, a configuration q* = mid + half a (the joint limits'
     middle and half range) that the same fabric's attractor pulls toward in joint space (the barriers unchanged).
     ``action_mode="acceleration"``: ``Box(-1, 1, (n,))``, joint accelerations qdd = 5 a rad/s^2, no fabric.

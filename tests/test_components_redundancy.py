@@ -1,4 +1,5 @@
-"""Redundancy resolution (eq. 161-163) and its quadratic potential: sign, homogeneity, metric, bad input."""
+"""Redundancy resolution (eq. 161-163) and its quadratic potential: sign, homogeneity, metric, bad input; the leaf
+weighted by a per-call input (``Weighted``, the potential action mode's posture weight)."""
 
 import pytest
 import torch
@@ -64,3 +65,34 @@ def test_bad_input_is_rejected():
         RedundancyResolution((0.0, 0.0)).geometry(torch.zeros(1, 3, dtype=D), torch.zeros(1, 3, dtype=D))
     with pytest.raises(ValueError, match="center must be finite"):
         QuadraticPotential((0.0, float("nan")))
+
+
+def _posture_fabric(leaf) -> tf.Fabric:
+    pull = tf.Forcing(tf.Identity(), QuadraticPotential((1.0, 0.5, -0.5)))
+    return tf.Fabric([BaseInertia(), leaf], [pull], tf.Damping(0.5, 0.0)).double()
+
+
+def test_a_weighted_leaf_is_the_leaf_with_its_metric_scaled_row_by_row():
+    """``Weighted(leaf, "w")`` at w is the same leaf with lam times w (its metric, forces and energy scale together),
+    row by row in one batch; w = 0 removes it. A barrier leaf or a negative weight is refused."""
+    q0 = torch.tensor([0.2, -0.3, 0.4], dtype=D)
+    torch.manual_seed(1)
+    q, qd = torch.randn(3, 3, dtype=D), torch.randn(3, 3, dtype=D)
+    w = torch.tensor([0.25, 1.0, 4.0], dtype=D)
+    weighted = _posture_fabric(tf.Weighted(RedundancyResolution(q0, lam=2.0), "w"))
+    assert "w" in weighted.inputs
+    qdd, info = weighted(q, qd, return_info=True, w=w)
+    for i in range(3):
+        plain = _posture_fabric(RedundancyResolution(q0, lam=2.0 * float(w[i])))
+        ref, ref_info = plain(q[i : i + 1], qd[i : i + 1], return_info=True)
+        assert torch.allclose(qdd[i], ref[0], rtol=0, atol=TIGHT)
+        assert torch.allclose(info.energy[i], ref_info.energy[0], rtol=0, atol=TIGHT)
+        assert torch.allclose(info.M[i], ref_info.M[0], rtol=0, atol=TIGHT)
+    without = tf.Fabric([BaseInertia()], list(weighted.forcing), weighted.damping)
+    assert torch.allclose(weighted(q, qd, w=torch.zeros(3, dtype=D)), without(q, qd), rtol=0, atol=TIGHT)
+    with pytest.raises(ValueError, match="w .a leaf's weight. must be >= 0"):
+        weighted(q, qd, w=-w)
+    with pytest.raises(ValueError, match="leaf must not be a barrier leaf"):
+        tf.Weighted(tf.components.JointLimits([-1.0] * 3, [1.0] * 3), "w")
+    with pytest.raises(TypeError, match="weight_input must be an input name"):
+        tf.Weighted(RedundancyResolution(q0), "not a name")

@@ -29,10 +29,16 @@ AGENT_CASES = [(PointMassVectorEnv, 512, 60), (PlanarArmVectorEnv, 256, 100), (P
                (ReachVectorEnv, 256, 100)]  # fmt: skip
 
 
-@pytest.mark.parametrize("mode", ["target_gain", "joint_target"])
-@pytest.mark.parametrize(("env_class", "num_envs", "steps"), AGENT_CASES, ids=lambda v: getattr(v, "__name__", str(v)))
+# every other fabric mode on every env ("potential" on the arms: a point has no posture term, test_envs_target_gain.py)
+MODE_CASES = [(mode, *case) for mode in ("target_gain", "potential", "joint_target") for case in AGENT_CASES
+              if mode != "potential" or case[0] is not PointMassVectorEnv]  # fmt: skip
+
+
+@pytest.mark.parametrize(("mode", "env_class", "num_envs", "steps"), MODE_CASES,
+                         ids=lambda v: getattr(v, "__name__", str(v)))  # fmt: skip
 def test_no_action_violates_in_the_other_fabric_modes(mode, env_class, num_envs, steps):
-    """target_gain: the adversary pulls as hard as allowed toward targets inside obstacles and past the limits;
+    """target_gain and potential: the adversary pulls as hard as allowed toward targets inside obstacles and past the
+    limits (potential: with the posture term's weight set by the same mix);
     joint_target: it presses into the nearest joint limits or sweeps the arm to the opposite ones."""
     result = stress(env_class(num_envs=num_envs, action_mode=mode), mixed(num_envs, seed=1), steps, seed=3)
     assert result.steps >= 25_000 and result.raises == result.violations == 0
@@ -51,13 +57,15 @@ def test_the_same_harness_violates_in_every_baseline_mode(mode, env_class, num_e
     assert result.min_clearance < 0 or result.min_limit_margin < 0
 
 
-HELD = [(PointMassVectorEnv, "target"), (PlanarArmVectorEnv, "target"), (PointMassVectorEnv, "target_gain")]
+HELD = [(PointMassVectorEnv, "target"), (PlanarArmVectorEnv, "target"), (PointMassVectorEnv, "target_gain"),
+        (PlanarArmVectorEnv, "potential")]  # fmt: skip
 
 
-@pytest.mark.parametrize(("env_class", "mode"), HELD, ids=["PointMass", "PlanarArm", "PointMass-target_gain"])
+@pytest.mark.parametrize(("env_class", "mode"), HELD, ids=["PointMass", "PlanarArm", "PointMass-target_gain",
+                                                           "PlanarArm-potential"])  # fmt: skip
 def test_a_held_action_comes_to_rest(env_class, mode):
-    """Random fixed targets (traps included; in target_gain mode with random fixed gains in [1/4, 4]) held for 40 s:
-    the fabric converges (Prop. 8.1)."""
+    """Random fixed targets (traps included; in target_gain mode with random fixed gains in [1/4, 4], in potential
+    mode with random posture weights too) held for 40 s: the fabric converges (Prop. 8.1)."""
     num_envs = 64
     env = env_class(num_envs=num_envs, max_episode_steps=10_000, action_mode=mode)
     env.reset(seed=5)

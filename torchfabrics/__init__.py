@@ -10,7 +10,7 @@ and ``presets``.
 
 from .compiled import compile
 from .energy import Energy, Euclidean, Lagrangian, Riemannian
-from .fabric import Damping, Fabric, Forcing, Leaf, SpeedControl
+from .fabric import Damping, Fabric, Forcing, Leaf, SpeedControl, Weighted
 from .geometry import Geometry, PotentialGeometry
 from .integrate import rollout, step
 from .layer import FabricLayer
@@ -37,6 +37,7 @@ __all__ = [
     "Riemannian",
     "SpeedControl",
     "TaskMap",
+    "Weighted",
     "check_map",
     "compile",
     "linearize",

@@ -68,13 +68,13 @@ def _leaves(fabric: Fabric, inputs: dict) -> tuple[list[Tensor], tuple]:
 class _Flat(nn.Module):
     """``fabric`` on flat tensors (call it inside ``unchecked()``): (q, qd, *flat inputs) -> (qdd, ok (B,) bool and,
     with ``info``, the ``FabricInfo`` fields). ``ok``: the state and inputs finite, qdd finite, every barrier > 0,
-    every gain >= 0 and the root metric well conditioned (the eager value checks, as one flag per row)."""
+    every gain and weight >= 0 and the root metric well conditioned (the eager value checks, as one flag per row)."""
 
     def __init__(self, fabric: Fabric, like: dict, info: bool):
         super().__init__()
         self.fabric, self.info = fabric, info
         self.spec = _leaves(fabric, like)[1]
-        self.gains = [t.gain_input for t in fabric.forcing if t.gain_input is not None]
+        self.gains = fabric.scales
 
     def forward(self, q: Tensor, qd: Tensor, *flat: Tensor):
         inputs = dict(zip(self.fabric.inputs, tree.unflatten(self.spec, list(flat)), strict=True))

@@ -102,11 +102,45 @@ class Leaf(nn.Module):
         Mk = _times(Me, Jdqd)
         return LeafTerms(J, Me, Mk if h2 is None else _times(Me, h2) + Mk, fe + Mk, He)
 
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        """The per-call inputs the leaf takes: its map's."""
+        return self.map.inputs
+
     def report(self, ctx: Context, metric: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """A barrier leaf's distances x, rates xd and energies 1/2 xd_i (Me xd)_i (B, m) each, in a layout that is the
         same at every state (what the safe step compares); ``metric``: the leaf's Me at ``ctx``."""
         lin = ctx(self.map)
         return lin.x, lin.xd, 0.5 * lin.xd * _times(metric, lin.xd)
+
+
+class Weighted(Leaf):
+    """``leaf`` with its metric, forces and energy scaled by a per-call input w (B,) >= 0 named ``weight_input``
+    (e.g. an agent's weight of the posture term). For every fixed w it is a leaf whose metric is the original
+    times a non-negative constant, so the fabric stays one (the theorems hold; w = 0 removes the leaf). A barrier
+    leaf is refused: its weight 0 would switch its boundary off."""
+
+    def __init__(self, leaf: Leaf, weight_input: str):
+        nn.Module.__init__(self)
+        check_instance(leaf, "leaf", Leaf)
+        if leaf.barrier:
+            raise ValueError(f"leaf must not be a barrier leaf (a weight 0 would remove its boundary); got "
+                             f"{type(leaf).__name__}")  # fmt: skip
+        if not isinstance(weight_input, str) or not weight_input.isidentifier():
+            raise TypeError(f"weight_input must be an input name (a Python identifier); got {weight_input!r}")
+        self.leaf, self.map, self.weight_input = leaf, leaf.map, weight_input
+
+    @property
+    def inputs(self) -> tuple[str, ...]:
+        return self.map.inputs + (self.weight_input,)
+
+    def terms(self, ctx: Context) -> LeafTerms:
+        J, Me, fh, fe, He = self.leaf.terms(ctx)
+        w = check_tensor(ctx.inputs[self.weight_input], self.weight_input, (fh.shape[0],), like=fh)  # (B,)
+        if data_checks() and not bool((w >= 0).all()):  # compiled fabrics check it at their edges
+            raise ValueError(f"{self.weight_input} (a leaf's weight) must be >= 0")
+        wm = w.reshape(-1, *([1] * (Me.dim() - 1)))
+        return LeafTerms(J, wm * Me, w[:, None] * fh, w[:, None] * fe, w * He)
 
 
 class Forcing(nn.Module):
@@ -254,7 +288,7 @@ class Fabric(nn.Module):
                     raise TypeError(f"{name}[{i}] must be a {kind.__name__}; got {type(item).__name__}")
         self.leaves, self.forcing = nn.ModuleList(leaves), nn.ModuleList(forcing)
         self.damping, self.speed = damping, speed
-        names = [leaf.map.inputs for leaf in leaves] + [term.inputs for term in forcing]
+        names = [leaf.inputs for leaf in leaves] + [term.inputs for term in forcing]
         names.append(() if damping is None else damping.inputs)
         self.inputs = tuple(sorted({k for ks in names for k in ks}))
         self._input_set = frozenset(self.inputs)
@@ -262,8 +296,14 @@ class Fabric(nn.Module):
         maps = [leaf.map for leaf in leaves] + [term.map for term in forcing]
         given = {k: v for m in maps for k, v in m.defaults.items()}
         needed = {k for m in maps for k in m.inputs if k not in m.defaults}
-        needed |= set(() if damping is None else damping.inputs) | {t.gain_input for t in forcing} - {None}
+        needed |= set(() if damping is None else damping.inputs) | set(self.scales)
         self.defaults = MappingProxyType({k: v for k, v in given.items() if k not in needed})
+
+    @property
+    def scales(self) -> tuple[str, ...]:
+        """The inputs that scale a term (forcing gains, leaf weights): each (B,) and >= 0."""
+        gains = [t.gain_input for t in self.forcing if t.gain_input is not None]
+        return tuple(gains + [leaf.weight_input for leaf in self.leaves if isinstance(leaf, Weighted)])
 
     def with_defaults(self, inputs: dict) -> dict:
         """``inputs`` with the ``defaults`` of those left out."""

@@ -29,7 +29,7 @@ from .components import (
     SelfCollision,
     attractor,
 )
-from .fabric import Damping, Fabric, Forcing, SpeedControl
+from .fabric import Damping, Fabric, Forcing, Leaf, SpeedControl, Weighted
 from .maps import TaskMap
 from .robots import PlanarArm, Robot
 
@@ -300,6 +300,15 @@ def gained(fabric: Fabric, gain_input: str = "gain", goal_input: str = "goal") -
     if all(a is b for a, b in zip(forcing, fabric.forcing, strict=True)):
         raise ValueError(f"fabric has no forcing term on the {goal_input!r} input to scale")
     return Fabric(list(fabric.leaves), forcing, fabric.damping, fabric.speed)
+
+
+def weighted(fabric: Fabric, kind: type[Leaf], weight_input: str) -> Fabric:
+    """``fabric`` (the same modules) with every leaf of type ``kind`` scaled by a per-call input ``weight_input``
+    w (B,) >= 0 (``Weighted``: its metric, forces and energy times w), e.g. an agent's weight of the posture term."""
+    leaves = [Weighted(leaf, weight_input) if type(leaf) is kind else leaf for leaf in fabric.leaves]
+    if all(a is b for a, b in zip(leaves, fabric.leaves, strict=True)):
+        raise ValueError(f"fabric has no {kind.__name__} leaf to weight")
+    return Fabric(leaves, list(fabric.forcing), fabric.damping, fabric.speed)
 
 
 def _damping(config, goal: TaskMap) -> Damping:

@@ -54,7 +54,7 @@ def _check_policy(policy: Policy | str, env_kwargs: dict[str, Any]) -> None:
         if policy != GREEDY:
             raise ValueError(f"policy must be an SB3 model, an RLlibPolicy or {GREEDY!r}; got {policy!r}")
         mode = env_kwargs.get("action_mode", "target")
-        if mode not in ("target", "target_gain"):
+        if mode not in ("target", "target_gain", "potential"):
             raise ValueError("the greedy policy (action 0 = target at the goal) needs a target action mode, not "
                              f"action_mode={mode!r}")  # fmt: skip
     elif not callable(getattr(policy, "predict", None)):
