@@ -6,16 +6,21 @@ and a quarter of that in acceleration mode (``envs.policies.mixed``); the first 
 greedy policy (target = goal) and, on trap scenes only, under a scripted detour (none for Reach-v0, whose walls
 stand across any start-goal segment).
 
-    python -m bench.bench_guarantees
+With ``--modes``: instead, every action mode of every env under the same mix, the fabric modes for >= 1e5 env steps
+(the potential mode on the arms), the baselines without a fabric (acceleration, joint_pd, ee_delta) for a quarter.
+
+    python -m bench.bench_guarantees [--modes [MODE ...]]
 """
 
 from __future__ import annotations
 
+import argparse
 import functools
 
 import torch
 
 from torchfabrics.envs import PandaReachVectorEnv, PlanarArmVectorEnv, PointMassVectorEnv, ReachVectorEnv
+from torchfabrics.envs.core import ACTION_MODES, BASELINE_MODES
 from torchfabrics.envs.harness import first_episode_success, stress
 from torchfabrics.envs.policies import greedy, lift_detour, mixed, waypoint
 
@@ -28,8 +33,27 @@ CASES = {
 }
 
 
+def modes(names: list[str]) -> None:
+    """The harness in each action mode of ``names`` on every env, as a Markdown table."""
+    print("| env | action mode | env steps | violating steps / fabric raises | min clearance / limit margin |")
+    print("|---|---|---:|---:|---:|")
+    for name, (env_class, n, steps, *_) in CASES.items():
+        for mode in names:
+            if mode == "potential" and env_class is PointMassVectorEnv:
+                continue  # a point has no posture term to weight (the mode is refused)
+            r = stress(env_class(num_envs=n, action_mode=mode), mixed(n, seed=1),
+                       steps // 4 if mode in BASELINE_MODES else steps, seed=3)  # fmt: skip
+            print(f"| {name} | {mode} | {r.steps:,} | {r.violations:,} ({100 * r.violations / r.steps:.1f} %) / "
+                  f"{r.raises} | {r.min_clearance:.3g} / {r.min_limit_margin:.3g} |", flush=True)  # fmt: skip
+
+
 def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--modes", nargs="*", choices=ACTION_MODES, help="the per-mode table (no names: every mode)")
+    args = parser.parse_args()
     torch.set_num_threads(1)
+    if args.modes is not None:
+        return modes(args.modes or list(ACTION_MODES))
     columns = ["env", "steps (target)", "violations / fabric raises", "min clearance / limit margin"]
     columns += ["steps (acceleration)", "violating steps (acceleration)", "greedy success", "greedy on traps"]
     print("| " + " | ".join([*columns, "scripted detour on traps"]) + " |")

@@ -34,6 +34,9 @@ from .training import finish, model_path, train_env_seed
 
 log = logging.getLogger(__name__)
 
+# s: RLlib drops a runner's rollout that takes longer (its default, 60 s, discarded every rollout of a first train()
+# on a loaded 2-core machine: 0 steps sampled); an iteration waits for its batch instead
+SAMPLE_TIMEOUT = 3600.0
 MODULE_PATH = Path(COMPONENT_LEARNER_GROUP, COMPONENT_LEARNER, COMPONENT_RL_MODULE, DEFAULT_MODULE_ID)
 
 
@@ -83,6 +86,7 @@ def algorithm_config(config: RunConfig, env_seed: int) -> PPOConfig:
             num_envs_per_env_runner=config.num_envs // max(runners, 1),
             rollout_fragment_length=n_steps,
             gym_env_vectorize_mode="vector_entry_point",
+            sample_timeout_s=SAMPLE_TIMEOUT,
         )
         .training(train_batch_size_per_learner=n_steps * config.num_envs, **training)
         .rl_module(rl_module_spec=RLModuleSpec(module_class=FabricPPOModule, model_config=model_config))
