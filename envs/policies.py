@@ -18,8 +18,8 @@ from .state import State
 
 
 def greedy(task: FabricTask, state: State, gen: torch.Generator | None = None) -> Tensor:
-    """Target = goal (action 0) in "target" mode; and gain 1 in "target_gain" mode; and half the posture pull in
-    "potential" mode."""
+    """Target = goal (action 0) in "target" mode; with gain 1 in "target_gain" mode, and the posture term at its own
+    weight too in "potential" mode."""
     return torch.zeros(state.q.shape[0], task.action_dim, dtype=task.dtype, device=task.device)
 
 

@@ -147,7 +147,7 @@ def parser() -> argparse.ArgumentParser:
     d.set_defaults(func=cmd_demo)
     r = sub.add_parser("results", help="the full comparison over seeds (resumable)")
     r.add_argument("--seeds", type=int, default=3, help="seeds 0 .. N-1")
-    r.add_argument("--configs", nargs="+", help="config names (default: the PlanarArm and Panda pairs)")
+    r.add_argument("--configs", nargs="+", help="config names (default: PlanarArm and Panda, every action space)")
     r.add_argument("--out", default="outputs/results")
     _add_run_options(r, seed=False)
     r.set_defaults(func=cmd_results)

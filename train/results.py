@@ -1,5 +1,6 @@
-"""The reported comparison: potential-action PPO vs raw-acceleration PPO vs the greedy fabric policy, over
-seeds, on PlanarArm-v0 (and PandaReach-v0 when it is registered).
+"""The reported comparison of action spaces: PPO setting the fabric's target vs PPO through the baselines without a
+fabric (raw accelerations, joint targets under PD, end-effector steps under IK and PD) vs the greedy fabric policy,
+over seeds, on PlanarArm-v0 (and PandaReach-v0 when it is registered).
 
     python -m torchfabrics.train results --seeds 3            # resumable: finished runs are reused
 
@@ -22,13 +23,14 @@ from .training import train
 
 log = logging.getLogger(__name__)
 
-PLANAR = ("planar_arm_ppo", "planar_arm_ppo_acceleration")
-PANDA = ("panda_reach_ppo", "panda_reach_ppo_acceleration")
+BASELINES = ("acceleration", "joint_pd", "ee_delta")  # the configs <env>_ppo_<mode>
+PLANAR = ("planar_arm_ppo", *(f"planar_arm_ppo_{mode}" for mode in BASELINES))
+PANDA = ("panda_reach_ppo", *(f"panda_reach_ppo_{mode}" for mode in BASELINES))
 THRESHOLD = 0.8  # success rate of the sample-efficiency number
 
 
 def default_configs() -> list[str]:
-    """The PlanarArm pair, and the Panda pair once ``torchfabrics/PandaReach-v0`` is registered."""
+    """The PlanarArm configs, and the Panda ones once ``torchfabrics/PandaReach-v0`` is registered."""
     return [*PLANAR, *(PANDA if "torchfabrics/PandaReach-v0" in ENVS else ())]
 
 
