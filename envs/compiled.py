@@ -55,6 +55,9 @@ class CompiledStep:
             raise ValueError(
                 f"a compiled step needs method in {list(COMPILABLE_METHODS)}; the task uses {task.config.method!r}"
             )
+        if task.action_mode == "ee_delta":  # its IK Jacobian is autograd's, which a full graph does not trace
+            raise ValueError("a compiled step does not run action_mode='ee_delta' (its IK Jacobian comes from "
+                             "torch.autograd.grad); step it eagerly (compile=False)")  # fmt: skip
         self.task = task
         # torch.compile caches graphs per code object, guarded on the task: with one shared code object every
         # CompiledStep in the process would add guards to one cache, until its recompile limit (8) fails.

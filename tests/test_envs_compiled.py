@@ -76,3 +76,9 @@ def test_compiled_step_refuses_rk4():
     env = PointMassVectorEnv(num_envs=2, method="rk4")
     with pytest.raises(ValueError, match="compiled step needs method"):
         CompiledStep(env.task)
+
+
+def test_compiled_step_refuses_the_ee_delta_baseline():
+    env = PointMassVectorEnv(num_envs=2, action_mode="ee_delta")
+    with pytest.raises(ValueError, match="does not run action_mode='ee_delta'.*compile=False"):
+        CompiledStep(env.task)
