@@ -94,6 +94,26 @@ def test_greedy_evaluation_matches_the_env_harness():
         evaluate(GREEDY, ENV, {}, 0, seed)
 
 
+class Flipping:
+    """A policy whose every action entry flips between -1 and 1 at each step (a stand-in for an SB3 model)."""
+
+    def __init__(self, scale: float = 1.0):
+        self.sign, self.scale = 1.0, scale
+
+    def predict(self, observation, deterministic=False):
+        self.sign = -self.sign
+        return np.full((observation.shape[0], 2), self.sign * self.scale, np.float32), None
+
+
+def test_the_action_roughness_is_the_high_frequency_energy_of_the_actions():
+    """0 for constant actions (greedy), 1 for every entry flipping between -1 and 1, the same for a flip of +-3 (the
+    env acts on the clipped action), 1/4 for a flip of +-0.5."""
+    assert evaluate(GREEDY, ENV, {}, 4, 0).action_roughness == 0.0
+    assert evaluate(Flipping(), ENV, {}, 4, 0).action_roughness == pytest.approx(1.0, abs=1e-12)
+    assert evaluate(Flipping(3.0), ENV, {}, 4, 0).action_roughness == pytest.approx(1.0, abs=1e-12)
+    assert evaluate(Flipping(0.5), ENV, {}, 4, 0).action_roughness == pytest.approx(0.25, abs=1e-12)
+
+
 def test_evaluation_batches_do_not_change_the_episodes(monkeypatch):
     import torchfabrics.train.evaluation as ev
 

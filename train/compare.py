@@ -22,6 +22,7 @@ COLUMNS = {  # Metrics field -> (header, format)
     "time_to_goal": ("time to goal (s)", "{:.2f}"),
     "min_clearance": ("min clearance (m)", "{:.3f}"),
     "ep_return": ("return", "{:.1f}"),
+    "action_roughness": ("action roughness", "{:.3f}"),
 }
 
 

@@ -32,6 +32,10 @@ class Metrics:
     time_to_goal: float  # mean time of the successful episodes (nan if none)
     min_clearance: float  # mean over episodes of the smallest clearance (nan if no episode had obstacles)
     ep_return: float  # mean undiscounted return
+    # the action's high-frequency energy: per episode the mean over its steps after the first of |a_t - a_(t-1)|^2 / 4
+    # per action dimension (0: constant actions, 1: every entry flipping between -1 and 1), then the mean over
+    # episodes (nan for runs evaluated before it was measured)
+    action_roughness: float = math.nan
 
     def row(self) -> dict[str, Any]:
         return dataclasses.asdict(self)
@@ -69,7 +73,7 @@ def evaluate(policy: Policy | str, env_id: str, env_kwargs: dict[str, Any], epis
         raise ValueError(f"episodes must be a positive integer; got {episodes!r}")
     parts = [_run(policy, env_id, env_kwargs, min(BATCH, episodes - k), seed + k) for k in range(0, episodes, BATCH)]
     columns = (np.concatenate(x) for x in zip(*parts, strict=True))  # per-episode arrays (episodes,)
-    success, collision, violation, steps, clearance, returns, step_time = columns
+    success, collision, violation, steps, clearance, returns, step_time, roughness = columns
     finite = np.isfinite(clearance)
     return Metrics(
         episodes=episodes,
@@ -79,6 +83,7 @@ def evaluate(policy: Policy | str, env_id: str, env_kwargs: dict[str, Any], epis
         time_to_goal=float((steps * step_time)[success].mean()) if success.any() else math.nan,
         min_clearance=float(clearance[finite].mean()) if finite.any() else math.nan,
         ep_return=float(returns.mean()),
+        action_roughness=float(roughness.mean()),
     )
 
 
@@ -90,8 +95,15 @@ def _run(policy, env_id: str, env_kwargs: dict[str, Any], n: int, seed: int) -> 
     active = np.ones(n, bool)
     success, collision, violation = np.zeros(n, bool), np.zeros(n, bool), np.zeros(n, bool)
     steps, returns, clearance = np.zeros(n), np.zeros(n), np.full(n, np.inf)
+    change, changes, previous = np.zeros(n), np.zeros(n), None  # summed squared action changes, their count
     for t in range(env.max_episode_steps):
-        obs, reward, terminated, truncated, info = env.step(_act(policy, obs, action_dim))
+        action = _act(policy, obs, action_dim)
+        acted = np.clip(action, -1.0, 1.0)  # what the env acts on (it clips and flags the rest)
+        if previous is not None:
+            change += np.where(active, ((acted - previous) ** 2).mean(-1) / 4, 0.0)
+            changes += active
+        previous = acted
+        obs, reward, terminated, truncated, info = env.step(action)
         returns += np.where(active, reward, 0.0)
         reached = active & info["success"]
         steps[reached] = t + 1
@@ -104,7 +116,8 @@ def _run(policy, env_id: str, env_kwargs: dict[str, Any], n: int, seed: int) -> 
             break
     env.close()
     step_time = np.full(n, env.task.config.dt * env.task.config.substeps)  # s per env step
-    return success, collision, violation, steps, clearance, returns, step_time
+    roughness = change / np.maximum(changes, 1)  # 0 for an episode of one step
+    return success, collision, violation, steps, clearance, returns, step_time, roughness
 
 
 def write_csv(path: Path, rows: Sequence[dict[str, Any]]) -> None:
