@@ -28,13 +28,17 @@ def test_sb3_env_checker(env_id):
     sb3_check_env(gym.make(env_id), warn=True, skip_render_check=True)
 
 
-@pytest.mark.parametrize("mode", ACTION_MODES)
-@pytest.mark.parametrize("env_id", IDS)
+# every mode on every env; "potential" on the arms (a point has no posture term: refused, test_envs_target_gain.py)
+MODES = [(env_id, mode) for env_id in IDS for mode in ACTION_MODES if mode != "potential" or "PointMass" not in env_id]
+
+
+@pytest.mark.parametrize(("env_id", "mode"), MODES)
 def test_every_mode_constructs_and_steps(env_id, mode):
     env = gym.make(env_id, action_mode=mode)
     obs, _ = env.reset(seed=0)
     n, d = env.unwrapped.task.n, env.unwrapped.task.dim
-    assert env.action_space.shape == ({"target": (d,), "target_gain": (d + 1,)}.get(mode, (n,)))
+    dims = {"target": d, "target_gain": d + 1, "potential": d + 2, "ee_delta": d}  # the joint modes: n
+    assert env.action_space.shape == (dims.get(mode, n),)
     for _ in range(3):
         obs, reward, terminated, truncated, info = env.step(env.action_space.sample())
         assert obs in env.observation_space
