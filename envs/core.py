@@ -88,6 +88,7 @@ from .scene import features as slot_features
 from .state import Scene, State
 
 ACTION_MODES = ("target", "target_gain", "potential", "joint_target", "acceleration", "joint_pd", "ee_delta")
+TARGET_MODES = ("target", "target_gain", "potential")  # the action offsets the attractor's target from the goal
 BASELINE_MODES = ("acceleration", "joint_pd", "ee_delta")  # no fabric: the action sets a control law qdd(q, qd)
 GAIN_RANGE = 4.0  # "target_gain", "potential": an action a in [-1, 1] scales a term by GAIN_RANGE ** a
 REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one

@@ -13,7 +13,7 @@ from torch import Tensor
 
 from torchfabrics.components import Boxes, Capsules, Planes, Points, Spheres, sphere_gap
 
-from .core import FabricTask
+from .core import TARGET_MODES, FabricTask
 from .state import State
 
 
@@ -117,7 +117,7 @@ class Adversary:
             aimed = torch.where(plan == 0, toward, -toward)
         else:
             targets = adversarial_targets(task, state)[torch.arange(B), self.plan.clamp(max=2)]
-            if task.action_mode in ("target", "target_gain", "potential"):  # the target there, pulled hardest
+            if task.action_mode in TARGET_MODES:  # the target there, pulled hardest
                 aimed = target_action(task, state, targets)
             else:  # push the end effector (or the configuration, for a point) toward the target
                 aimed = torch.sign(targets - task.end_effector(state.q))

@@ -17,6 +17,8 @@ from typing import Any, Protocol
 import gymnasium as gym
 import numpy as np
 
+from torchfabrics.envs.core import TARGET_MODES
+
 GREEDY = "greedy"  # the policy "action 0": target = goal (the target modes only)
 BATCH = 500  # sub-envs stepped together
 
@@ -58,7 +60,7 @@ def _check_policy(policy: Policy | str, env_kwargs: dict[str, Any]) -> None:
         if policy != GREEDY:
             raise ValueError(f"policy must be an SB3 model, an RLlibPolicy or {GREEDY!r}; got {policy!r}")
         mode = env_kwargs.get("action_mode", "target")
-        if mode not in ("target", "target_gain", "potential"):
+        if mode not in TARGET_MODES:
             raise ValueError("the greedy policy (action 0 = target at the goal) needs a target action mode, not "
                              f"action_mode={mode!r}")  # fmt: skip
     elif not callable(getattr(policy, "predict", None)):

@@ -15,6 +15,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from torchfabrics.envs import ENVS
+from torchfabrics.envs.core import BASELINE_MODES
 
 from .compare import Run, greedy_metrics, group_runs, load_run, plot_curves, steps_to, table
 from .config import load_config
@@ -23,9 +24,8 @@ from .training import train
 
 log = logging.getLogger(__name__)
 
-BASELINES = ("acceleration", "joint_pd", "ee_delta")  # the configs <env>_ppo_<mode>
-PLANAR = ("planar_arm_ppo", *(f"planar_arm_ppo_{mode}" for mode in BASELINES))
-PANDA = ("panda_reach_ppo", *(f"panda_reach_ppo_{mode}" for mode in BASELINES))
+PLANAR = ("planar_arm_ppo", *(f"planar_arm_ppo_{mode}" for mode in BASELINE_MODES))  # configs <env>_ppo_<mode>
+PANDA = ("panda_reach_ppo", *(f"panda_reach_ppo_{mode}" for mode in BASELINE_MODES))
 THRESHOLD = 0.8  # success rate of the sample-efficiency number
 
 
