@@ -65,7 +65,7 @@ def fabrics() -> dict[str, tuple[tf.Fabric, tf.Fabric]]:
     """Row name -> (nominal, optimized) fabrics sharing the same leaves."""
     goal_map = GoalOffset()
     att_leaf, att_force = attractor(goal_map, k=5.0, a=10.0, m_hi=2.0, m_lo=0.3, a_m=0.75)
-    barrier = dict(lam=0.25, a1=0.4, a2=0.2, a3=20.0, a4=5.0, metric="paper")  # the paper's lam / x
+    barrier = dict(lam=0.25, a1=0.4, a2=0.2, a3=20.0, a4=5.0, metric="paper", rest=None)  # the paper's lam / x
     layers = [
         [BaseInertia(scale=1.0), att_leaf],
         [JointLimits([-LIMIT, -LIMIT], [LIMIT, LIMIT], **barrier)],

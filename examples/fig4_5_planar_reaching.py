@@ -64,7 +64,7 @@ def reaching_fabric(robot: PlanarArm, redundancy: bool) -> tf.Fabric:
     att_leaf, att_force = attractor(goal_map, k=5.0, a=10.0, m_hi=2.0, m_lo=0.3, a_m=0.75)
     leaves = [
         BaseInertia(scale=BASE_INERTIA),
-        JointLimits(robot.lower, robot.upper, lam=0.25, metric="paper"),
+        JointLimits(robot.lower, robot.upper, lam=0.25, metric="paper", rest=None),  # the paper's barrier
         att_leaf,
         AttractorGeometry(goal_map, gain=7.0, m_hi=1.0, m_lo=0.0, rate=25.0, radius=5.0, k=1.0, a=1.0),
     ]

@@ -71,9 +71,9 @@ def shaping_fabric(robot: PlanarArm) -> tf.Fabric:
     att_leaf, att_force = attractor(goal_map, **ATTRACTOR)
     leaves = [
         BaseInertia(scale=1.0),
-        JointLimits(robot.lower, robot.upper, lam=0.25, metric="paper"),
+        JointLimits(robot.lower, robot.upper, lam=0.25, metric="paper", rest=None),  # the paper's barrier
         RedundancyResolution(READY, lam=1.0),
-        FloorAvoidance(hand, metric="paper"),  # a barrier: the hand never crosses the floor
+        FloorAvoidance(hand, metric="paper", rest=None),  # a barrier (the paper's): the hand never crosses the floor
         FloorLifting(hand, **FLOOR),
         GoalShaping(hand, **GATE),
         att_leaf,

@@ -21,7 +21,7 @@ from torchfabrics.components import (
     attractor,
 )
 from torchfabrics.integrate import later, safe_step
-from torchfabrics.presets import point_mass_fabric, reaching_fabric
+from torchfabrics.presets import PointMassFabric, ReachingFabric, point_mass_fabric, reaching_fabric
 from torchfabrics.robots import load_panda
 
 D = torch.float64
@@ -182,8 +182,10 @@ def test_a_point_at_rest_at_its_goal_moves_away_from_an_approaching_circle():
     def gap(q, obstacles):
         return obstacles.signed_distance(q[:, None]).min()
 
-    entered, smallest, moved = told_still(fabric, q, qd, dt, steps, goal, start, velocity, gap)
+    paper = point_mass_fabric(PointMassFabric(rest_barrier=None)).double()
+    entered, smallest, moved = told_still(paper, q, qd, dt, steps, goal, start, velocity, gap)
     assert entered is not None and abs(entered - 2.85) < 1e-9 and moved == 0.0, (entered, smallest, moved)
+    assert told_still(fabric, q, qd, dt, steps, goal, start, velocity, gap)[2] > 0.1
 
 
 def test_a_panda_at_rest_at_its_goal_moves_away_from_an_approaching_sphere(panda):
@@ -191,8 +193,9 @@ def test_a_panda_at_rest_at_its_goal_moves_away_from_an_approaching_sphere(panda
     0.45 m beside the TCP comes at the hand at 0.25 m/s and passes through where the hand was. Given the sphere's
     velocity the arm moves away (the TCP by > 5 cm; measured 11 - 50 cm on recent versions of the library) and no
     collision sphere is ever entered over 3.6 s (smallest clearance > 2 mm; measured 5.8 - 7.3 mm; the safe steps
-    never report an overrun). Told the sphere stands still (advanced by the test each step), the arm does not move
-    at all and is entered at t = 1.2 s."""
+    never report an overrun). Told the sphere stands still (advanced by the test each step), with the paper's
+    barriers alone (``rest=None``) the arm does not move at all and is entered at t = 1.2 s; the default rest
+    potential moves it (the TCP by > 5 cm; measured 39 cm)."""
     robot, fabric = panda
     points, radii = robot.collision_points(), robot.sphere_radii
     q, qd = robot.ready[None].clone(), torch.zeros(1, 7, dtype=D)
@@ -212,9 +215,10 @@ def test_a_panda_at_rest_at_its_goal_moves_away_from_an_approaching_sphere(panda
         tcp = max(tcp, float((robot.end_effector()(q).view(1, 3) - goal).norm()))
         overrun = overrun or bool(report.overrun.any())
     assert smallest > 0.002 and tcp > 0.05 and not overrun, (smallest, tcp)
-    entered, _, moved = told_still(fabric, robot.ready[None].clone(), torch.zeros(1, 7, dtype=D), dt, steps, goal,
-                                   start, velocity, gap)
+    still = (robot.ready[None].clone(), torch.zeros(1, 7, dtype=D), dt, steps, goal, start, velocity, gap)
+    entered, _, moved = told_still(reaching_fabric(robot, ReachingFabric(rest_barrier=None)).double(), *still)
     assert entered is not None and abs(entered - 1.2) < 1e-9 and moved == 0.0, (entered, moved)
+    assert told_still(fabric, *still)[2] > 0.05
 
 
 @pytest.fixture(scope="module")

@@ -161,7 +161,8 @@ def test_block_metrics_pull_like_their_full_matrices():
 
 
 def star_root(fabric: tf.Fabric, q, qd, inputs):
-    """The root spec leaf by leaf from the public dense Jacobians and energies: M, [f_h, f_e, d_q psi]."""
+    """The root spec leaf by leaf from the public dense Jacobians and energies: M, [f_h, f_e, d_q psi] (psi: the
+    forcing terms' and the barrier leaves' rest potentials)."""
     n = q.shape[-1]
     M = torch.zeros(q.shape[0], n, n, dtype=D)
     F = torch.zeros(q.shape[0], n, 3, dtype=D)
@@ -175,6 +176,8 @@ def star_root(fabric: tf.Fabric, q, qd, inputs):
         M += J.mT @ Me @ J
         F[..., 0] += mv(J.mT, mv(Me, h2 + Jdqd))
         F[..., 1] += mv(J.mT, fe + mv(Me, Jdqd))
+        if getattr(leaf, "rest", None) is not None:  # a barrier's rest potential (no activation switch here)
+            F[..., 2] += mv(J.mT, leaf.rest.gradient(x))
     for term in fabric.forcing:
         x, J, _ = jacobians(term.map, q, qd, **{k: inputs[k] for k in term.map.inputs})
         F[..., 2] += mv(J.mT, term.potential.gradient(x))

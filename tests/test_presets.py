@@ -10,7 +10,7 @@ import pytest
 import torch
 
 import torchfabrics as tf
-from torchfabrics.components import Spheres
+from torchfabrics.components import RestPotential, Spheres
 from torchfabrics.envs import PandaReachTask, PlanarArmTask, PointMassTask, ReachTask
 from torchfabrics.envs.config import preset_config
 from torchfabrics.presets import (
@@ -44,12 +44,14 @@ def test_point_mass_preset_is_the_sec_10_3_fabric():
     fabric = point_mass_fabric().double()
     assert fabric.inputs == ("goal", "obstacles")
     assert len(fabric.leaves) == 4 and len(fabric.forcing) == 1 and fabric.speed.speed == 2.0
+    assert all(type(leaf.rest) is RestPotential for leaf in fabric.leaves if leaf.barrier)  # the default
     q, qd = torch.tensor([[1.0, 2.0]], dtype=D), torch.tensor([[0.5, -0.5]], dtype=D)
     obstacles = Spheres(torch.zeros(1, 1, 2, dtype=D), torch.full((1, 1), 0.5, dtype=D))
     assert torch.isfinite(fabric(q, qd, goal=torch.zeros(1, 2, dtype=D), obstacles=obstacles)).all()
     # rest barriers on limits and obstacles, no speed control, a per-call gain on the attractor
     variant = point_mass_fabric(PointMassFabric(rest_barrier=0.4, speed=None), gain_input="gain")
-    assert len(variant.forcing) == 3 and variant.speed is None and variant.inputs == ("gain", "goal", "obstacles")
+    assert len(variant.forcing) == 1 and variant.speed is None and variant.inputs == ("gain", "goal", "obstacles")
+    assert all(leaf.rest.a1 == 0.4 and leaf.rest.a2 == 0 for leaf in variant.leaves if leaf.barrier)
 
 
 def test_gained_scales_the_goals_potentials_by_the_input_gain():
@@ -58,7 +60,7 @@ def test_gained_scales_the_goals_potentials_by_the_input_gain():
     fabric = point_mass_fabric(PointMassFabric(rest_barrier=0.4, speed=None)).double()
     scaled = gained(fabric)
     assert scaled.inputs == ("gain", "goal", "obstacles") and scaled.leaves[0] is fabric.leaves[0]
-    assert [t.gain_input for t in scaled.forcing] == ["gain", None, None]  # the attractor; not the rest barriers
+    assert [t.gain_input for t in scaled.forcing] == ["gain"]  # the attractor; the rest potentials are on the leaves
     q, qd = torch.tensor([[1.0, 2.0], [-1.5, 0.5]], dtype=D), torch.tensor([[0.5, -0.5], [0.0, 0.2]], dtype=D)
     inputs = {"goal": torch.zeros(2, 2, dtype=D), "obstacles": Spheres(torch.zeros(2, 1, 2, dtype=D),
                                                                        torch.full((2, 1), 0.5, dtype=D))}  # fmt: skip
@@ -66,7 +68,8 @@ def test_gained_scales_the_goals_potentials_by_the_input_gain():
     one, info_one = scaled(q, qd, return_info=True, gain=torch.ones(2, dtype=D), **inputs)
     assert torch.equal(one, base) and torch.equal(info_one.potential, info.potential)
     _, three = scaled(q, qd, return_info=True, gain=torch.full((2,), 3.0, dtype=D), **inputs)
-    rest = sum(t.terms(tf.maps.Context(q, qd, inputs), True).potential for t in fabric.forcing[1:])
+    ctx = tf.maps.Context(q, qd, inputs)
+    rest = sum(leaf.forcing(ctx, True).potential for leaf in fabric.leaves if leaf.barrier)
     torch.testing.assert_close(three.potential - rest, 3 * (info.potential - rest), rtol=1e-14, atol=0)
     with pytest.raises(ValueError, match="no forcing term on the 'goal' input"):
         gained(tf.Fabric([tf.components.BaseInertia()], [], tf.Damping(minimum=1.0, gain=0.0)))

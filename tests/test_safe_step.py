@@ -9,10 +9,10 @@ import torch
 import torchfabrics as tf
 from torchfabrics.checks import unchecked
 from torchfabrics.components import (
+    BarrierPotential,
     BaseInertia,
     GoalOffset,
     JointLimits,
-    RestBarrier,
     SphereObstacles,
     Spheres,
     attractor,
@@ -29,8 +29,10 @@ def pull(goal: torch.Tensor) -> tf.Forcing:
     return tf.Forcing(tf.Identity(), tf.FunctionPotential(lambda x: 0.1 * ((x - goal) ** 2).sum(-1)))
 
 
-def box_fabric(goal: torch.Tensor, metric: str = "complete") -> tf.Fabric:
-    limits = JointLimits([-1.0, -1.0], [1.0, 1.0], metric=metric)
+def box_fabric(goal: torch.Tensor, metric: str = "complete", rest=None) -> tf.Fabric:
+    """The pull toward ``goal`` in [-1, 1]^2 against the limits' barriers, damping 0.5; ``rest`` None: the paper's
+    barriers alone (what the metric and corner tests measure)."""
+    limits = JointLimits([-1.0, -1.0], [1.0, 1.0], metric=metric, rest=rest)
     return tf.Fabric([BaseInertia(), limits], [pull(goal)], tf.Damping(minimum=0.5, gain=0.0)).double()
 
 
@@ -141,9 +143,9 @@ def corner_with_rest(safety: Safety, steps: int = 200):
     (the PointMass env's), 2 rows from (0.5, -0.5) and (0.9, 0.0), semi-implicit safe steps of dt 0.05: stalled
     row-steps, the largest one-step rise of He + psi over 1 + |He + psi| and the final margins."""
     goal = torch.tensor([5.0, 5.0], dtype=D)
-    limits = JointLimits([-1.0, -1.0], [1.0, 1.0])
+    limits = JointLimits([-1.0, -1.0], [1.0, 1.0], rest=BarrierPotential(a1=0.002, a2=0.0))
     strong = tf.Forcing(tf.Identity(), tf.FunctionPotential(lambda x: 10 * ((x - goal) ** 2).sum(-1)))
-    fabric = tf.Fabric([BaseInertia(), limits], [strong, RestBarrier(limits, 0.002)], tf.Damping(0.5, 0.0)).double()
+    fabric = tf.Fabric([BaseInertia(), limits], [strong], tf.Damping(0.5, 0.0)).double()
     q = torch.tensor([[0.5, -0.5], [0.9, 0.0]], dtype=D)
     qd, stalled, rise = torch.zeros_like(q), 0, 0.0
     first = evaluate(fabric, q, qd, {})

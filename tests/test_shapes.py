@@ -15,6 +15,7 @@ import torchfabrics as tf
 from torchfabrics.checks import unchecked
 from torchfabrics.components import (
     BarrierLeaf,
+    BarrierPotential,
     Boxes,
     Capsules,
     Goal,
@@ -23,7 +24,6 @@ from torchfabrics.components import (
     ObstacleDistance,
     Planes,
     Points,
-    RestBarrier,
     SelfCollisionDistance,
     Spheres,
     activation_switch,
@@ -652,6 +652,7 @@ def interior(points: tf.TaskMap, sets, q, radii, d: int, keep: int = 4):
 
 
 ACTIVATION = 0.5
+REST = BarrierPotential(a1=0.05, a2=0.0)  # a rest potential psi = 0.05 / x^2
 
 
 @pytest.mark.parametrize("moving", [False, True], ids=["static", "moving"])
@@ -816,7 +817,7 @@ def switched_scene(g, rows: int = 64, moving: bool = False):
 
 def test_switched_barrier_rows_are_exactly_zero_beyond_the_activation_distance():
     """``BarrierLeaf.terms`` on an activation distance a = 0.5 m: rows with d >= a contribute exactly 0 (metric,
-    geometry force, energy force, energy) and so does the ``RestBarrier`` (gradient and potential); rows with
+    geometry force, energy force, energy) and so does its rest potential (gradient and potential); rows with
     d <= a / 2 are the unswitched barrier's bit for bit; in the blend the metric is w g and the forces are the
     Euler-Lagrange terms of Le = 1/2 w(x l) s(xd) g(x) xd^2 and the gradient of w psi (autograd, 1e-10); static
     spheres and boxes. Against moving boxes too, the rows beyond a are exactly 0."""
@@ -824,8 +825,7 @@ def test_switched_barrier_rows_are_exactly_zero_beyond_the_activation_distance()
 
     g = gen(400)
     points, radii, q, qd, sets, _ = switched_scene(g)
-    leaf = ObstacleAvoidance(points, dim=3, radii=radii, activation=ACTIVATION, groups=[0, 0, 1, 1])
-    rest = RestBarrier(leaf, a1=0.05)
+    leaf = ObstacleAvoidance(points, dim=3, radii=radii, activation=ACTIVATION, groups=[0, 0, 1, 1], rest=REST)
     ctx = Context(q, qd, {"obstacles": sets})
     x, xd, Jdqd, _ = ctx(leaf.map)
     lengths = leaf.map.lengths(ctx)
@@ -852,7 +852,7 @@ def test_switched_barrier_rows_are_exactly_zero_beyond_the_activation_distance()
     assert float((Me - M_ref).abs().max()) <= 1e-10 * float(M_ref.abs().max())
     assert float((f_e - Me * Jdqd - f_ref).abs().max()) <= 1e-10 * max(1.0, float(f_ref.abs().max()))
     assert abs(float((He - H_ref).abs().max())) <= 1e-10 * max(1.0, float(H_ref.abs().max()))
-    _, grad, psi = rest.terms(ctx, value=True)
+    _, grad, psi = leaf.forcing(ctx, value=True)
     assert torch.equal(grad[far], torch.zeros_like(grad[far]))
     xg = x.clone().requires_grad_(True)
     switched = activation_switch(xg * lengths, ACTIVATION)[0] * 0.05 / xg**2
@@ -862,12 +862,12 @@ def test_switched_barrier_rows_are_exactly_zero_beyond_the_activation_distance()
     assert float((psi - torch.where(far, 0.0, w * 0.05 / x**2).sum(-1)).abs().max()) <= 1e-12 * float(psi.abs().max())
     # moving boxes (their rows may weigh more): beyond the activation distance still exactly nothing
     points, radii, q, qd, sets, _ = switched_scene(g, moving=True)
-    leaf = ObstacleAvoidance(points, dim=3, radii=radii, activation=ACTIVATION, groups=[0, 0, 1, 1])
+    leaf = ObstacleAvoidance(points, dim=3, radii=radii, activation=ACTIVATION, groups=[0, 0, 1, 1], rest=REST)
     ctx = Context(q, qd, {"obstacles": sets})
     x = ctx(leaf.map).x
     far = x * leaf.map.lengths(ctx) >= ACTIVATION
     J, Me, f_h, f_e, He = leaf.terms(ctx)
-    _, grad, _ = RestBarrier(leaf, a1=0.05).terms(ctx, value=True)
+    _, grad, _ = leaf.forcing(ctx, value=True)
     assert int(far.sum()) >= 5 and bool((Me[~far] > 0).any())
     for t in (Me, f_h, f_e, grad):
         assert torch.equal(t[far], torch.zeros_like(t[far]))

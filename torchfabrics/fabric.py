@@ -107,6 +107,10 @@ class Leaf(nn.Module):
         """The per-call inputs the leaf takes: its map's."""
         return self.map.inputs
 
+    def forcing(self, ctx: Context, value: bool = False) -> ForcingTerms | None:
+        """A forcing term the leaf brings on its own task space (a barrier's rest potential), or None (the default)."""
+        return None
+
     def report(self, ctx: Context, metric: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         """A barrier leaf's distances x, rates xd and energies 1/2 xd_i (Me xd)_i (B, m) each, in a layout that is the
         same at every state (what the safe step compares); ``metric``: the leaf's Me at ``ctx``."""
@@ -391,6 +395,10 @@ class Fabric(nn.Module):
             if value and leaf.barrier:
                 for parts, v in zip(barriers, leaf.report(ctx, Me), strict=True):
                     parts.append(v)
+            own = leaf.forcing(ctx, value)
+            if own is not None:
+                space[4] = _add(space[4], own.gradient)
+                potentials.append(own.potential)
         for term in self.forcing:
             J, grad, psi = term.terms(ctx, value)
             space = spaces.setdefault(id(term.map), [J, *empty])

@@ -17,27 +17,30 @@ from dataclasses import dataclass
 from .checks import check_int, check_numbers, check_positive
 from .components import (
     AxesOffset,
-    BarrierLeaf,
+    BarrierPotential,
     BaseInertia,
     FloorAvoidance,
     GoalOffset,
     JointLimits,
     ObstacleAvoidance,
     RedundancyResolution,
-    RestBarrier,
+    RestPotential,
     SegmentObstacles,
     SelfCollision,
     attractor,
 )
 from .fabric import Damping, Fabric, Forcing, Leaf, SpeedControl, Weighted
 from .maps import TaskMap
+from .potential import Potential
 from .robots import PlanarArm, Robot
 
 
 def _check(config, names: tuple[str, ...], allow_zero: bool = False) -> None:
-    """Each named field of ``config`` a finite number > 0 (>= 0 with ``allow_zero``); errors name the field."""
+    """Each named field of ``config`` a finite number > 0 (>= 0 with ``allow_zero``; ``rest_barrier`` may also be
+    None); errors name the field."""
     for name in names:
-        check_positive(getattr(config, name), name, allow_zero=allow_zero)
+        if not (name == "rest_barrier" and getattr(config, name) is None):
+            check_positive(getattr(config, name), name, allow_zero=allow_zero)
 
 
 @dataclass(frozen=True)
@@ -54,7 +57,7 @@ class PointMassFabric:
     damping_rate: float = 0.5  # the damping switch on the goal distance (eq. 126)
     damping_radius: float = 1.5
     speed: float | None = 2.0  # speed control target (m/s); None: no speed control
-    rest_barrier: float = 0.0  # a1 of the fixed repulsive potential on limits and obstacles (``rest_barriers``)
+    rest_barrier: float | None = 0.0  # a1 of an a1 / x^2 rest potential on the barriers; 0: the default (``rest``)
 
     def __post_init__(self) -> None:
         _check(self, ("limit", "attractor_gain", "barrier_gain", "barrier_lam", "damping_minimum", "damping_rate"))
@@ -76,7 +79,7 @@ class PlanarArmFabric:
     damping_rate: float = 2.0
     damping_radius: float = 1.0
     speed: float = 2.0  # joint-space speed control (rad/s)
-    rest_barrier: float = 0.02  # larger than the point mass's: link points near the base feel amplified forces
+    rest_barrier: float | None = 0.02  # (``rest``) larger than the point mass's: points near the base feel more
 
     def __post_init__(self) -> None:
         check_numbers(self.ready, "ready")
@@ -112,7 +115,7 @@ class ReachingFabric:
     damping_rate: float = 5.0  # 1/m
     damping_radius: float = 0.15  # m
     speed: float = 1.5  # joint-space speed control (rad/s)
-    rest_barrier: float = 0.0  # a1 of ``rest_barriers`` on limits, obstacles and self-collision pairs
+    rest_barrier: float | None = 0.0  # a1 of ``rest`` on limits, obstacles and self-collision pairs; 0: the default
     activation: float | None = 0.3  # m: obstacle and self-collision barriers are exactly zero beyond it (None: never)
 
     def __post_init__(self) -> None:
@@ -153,12 +156,11 @@ def point_mass_fabric(config: PointMassFabric = PointMassFabric(), gain_input: s
     c = config
     goal = GoalOffset()
     leaf, forcing = attractor(goal, k=c.attractor_gain, m_lo=c.attractor_far_weight)
-    barrier = {"gain": c.barrier_gain, "lam": c.barrier_lam}
+    barrier = {"gain": c.barrier_gain, "lam": c.barrier_lam, "rest": rest(c.rest_barrier)}
     limits = JointLimits([-c.limit] * 2, [c.limit] * 2, **barrier)
     obstacles = ObstacleAvoidance(dim=2, **barrier)
-    forcing = [forcing, *rest_barriers([limits, obstacles], c.rest_barrier)]
     speed = None if c.speed is None else SpeedControl(speed=c.speed)
-    fabric = Fabric([BaseInertia(), limits, obstacles, leaf], forcing, _damping(c, goal), speed)
+    fabric = Fabric([BaseInertia(), limits, obstacles, leaf], [forcing], _damping(c, goal), speed)
     return fabric if gain_input is None else gained(fabric, gain_input)
 
 
@@ -184,12 +186,12 @@ def planar_arm_fabric(
     # obstacles: the true links (segments between the joints), not points on them (a link passes between points
     # 0.4 m apart through a circle of radius 0.15); the floor: points that include every joint and the tip, a
     # straight link's lowest points, so the floor barrier keeps the whole link above the floor
-    limits = JointLimits(arm.lower, arm.upper)
-    obstacles = SegmentObstacles(arm.joint_points() if joints is None else joints, dim=2)
-    floor = FloorAvoidance(arm.link_points(c.points_per_link) if floor_points is None else floor_points, dim=2)
+    limits = JointLimits(arm.lower, arm.upper, rest=rest(c.rest_barrier))
+    obstacles = SegmentObstacles(arm.joint_points() if joints is None else joints, dim=2, rest=rest(c.rest_barrier))
+    floor_points = arm.link_points(c.points_per_link) if floor_points is None else floor_points
+    floor = FloorAvoidance(floor_points, dim=2, rest=rest(c.rest_barrier))
     leaves = [BaseInertia(), limits, obstacles, floor, RedundancyResolution(c.ready, c.posture_weight), leaf]
-    forcing = [forcing, *rest_barriers([limits, obstacles, floor], c.rest_barrier)]
-    return Fabric(leaves, forcing, _damping(c, goal), SpeedControl(speed=c.speed))
+    return Fabric(leaves, [forcing], _damping(c, goal), SpeedControl(speed=c.speed))
 
 
 SAFE_DT = 0.05  # s: a reaching fabric's step, at any size (see reaching_fabric)
@@ -239,7 +241,7 @@ def reaching_fabric(
     weights["a_m"] = c.attractor_weight_rate
     goal = GoalOffset() @ (robot.end_effector() if end_effector is None else end_effector)
     leaf, forcing = attractor(goal, k=c.attractor_gain, **weights)
-    limits = JointLimits(robot.lower, robot.upper, skip_infinite=True)
+    limits = JointLimits(robot.lower, robot.upper, skip_infinite=True, rest=rest(c.rest_barrier))
     posture = RedundancyResolution(robot.ready, lam=c.posture_weight)
     leaves, forces, barriers = [BaseInertia(scale=c.base_inertia), limits, posture, leaf], [forcing], [limits]
     if orientation:
@@ -250,11 +252,12 @@ def reaching_fabric(
     points = robot.collision_points() if points is None and robot.spheres is not None else points
     if obstacles:
         radii, near = robot.sphere_radii, c.activation
-        barriers.append(ObstacleAvoidance(points, dim=3, radii=radii, activation=near, lam=c.barrier_lam))
+        barrier = {"lam": c.barrier_lam, "rest": rest(c.rest_barrier)}
+        barriers.append(ObstacleAvoidance(points, dim=3, radii=radii, activation=near, **barrier))
     if self_collision and len(robot.self_collision_pairs):
         pairs = robot.self_collision_pairs
-        barriers.append(SelfCollision(points, robot.sphere_radii, pairs, activation=c.activation, lam=c.barrier_lam))
-    forces += rest_barriers(barriers, c.rest_barrier)
+        barrier = {"lam": c.barrier_lam, "rest": rest(c.rest_barrier)}
+        barriers.append(SelfCollision(points, robot.sphere_radii, pairs, activation=c.activation, **barrier))
     return Fabric([*leaves, *barriers[1:]], forces, _damping(c, goal), SpeedControl(speed=c.speed))
 
 
@@ -272,19 +275,17 @@ def panda_fabric(
     return reaching_fabric(robot, config, scale=1.0, end_effector=end_effector, **options)
 
 
-def rest_barriers(leaves: list[BarrierLeaf], a1: float) -> list[Forcing]:
-    """Fixed repulsive forcing psi = a1 / x^2 (eq. 133's first term) on the distance spaces of barrier ``leaves``.
-
-    The barrier geometries and energies (eq. 132-135) only act on motion: a potential that presses into a
-    boundary makes the fabric creep ever closer to it (the clearance never settles), and a fixed-step
-    integrator eventually steps into the stiff region (measured: raises after a few seconds in a trap).
-    With this term a held action comes to rest where |d psi_attractor| = 2 a1 / x^3, i.e. at
-    x >= (2 a1 / F)^(1/3) for a force bound F (in x's units). It shares the leaves' maps, so it costs one
-    gradient per group. ``a1 = 0`` adds nothing.
-    """
+def rest(a1: float | None) -> Potential | None:
+    """The presets' rest potential on their barrier leaves (``BarrierLeaf``'s ``rest``) from ``rest_barrier``: for
+    ``a1`` > 0, psi = a1 / x^2 (eq. 133's first term; the envs' tuned constants), under which a pull of force F (in
+    x's units) rests at x >= (2 a1 / F)^(1/3); for ``a1 = 0``, the components' default ``RestPotential()`` (bounded:
+    energy 10, zero beyond x = 0.1); for None, none (the paper's barriers alone, which act on motion only: a pull
+    into a boundary creeps ever closer to it)."""
+    if a1 is None:
+        return None
     if check_positive(a1, "rest_barrier", allow_zero=True) == 0:
-        return []
-    return [RestBarrier(leaf, a1) for leaf in leaves]
+        return RestPotential()
+    return BarrierPotential(a1=a1, a2=0.0)
 
 
 def gained(fabric: Fabric, gain_input: str = "gain", goal_input: str = "goal") -> Fabric:

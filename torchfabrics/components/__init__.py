@@ -10,7 +10,7 @@ from .attractor import (
     SwitchWeight,
     attractor,
 )
-from .barrier import BarrierEnergy, BarrierLeaf, BarrierPotential, DistanceMap, RestBarrier, activation_switch
+from .barrier import BarrierEnergy, BarrierLeaf, BarrierPotential, DistanceMap, RestPotential, activation_switch
 from .floor import FloorAvoidance, FloorLifting, FloorWeight, LiftGeometry, PlaneDistance
 from .goal_shaping import GoalShaping, HorizontalGate
 from .inertia import BaseInertia
@@ -59,7 +59,7 @@ __all__ = [
     "RBFWeight",
     "RedundancyResolution",
     "RepulsionGeometry",
-    "RestBarrier",
+    "RestPotential",
     "SegmentDistance",
     "SegmentObstacles",
     "SelfCollision",

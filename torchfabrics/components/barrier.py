@@ -31,7 +31,7 @@ from torch import Tensor
 
 from ..checks import check_positive
 from ..energy import DiagonalRiemannian
-from ..fabric import Forcing, ForcingTerms, Leaf, LeafTerms
+from ..fabric import ForcingTerms, Leaf, LeafTerms
 from ..geometry import PotentialGeometry
 from ..maps import Context, TaskMap
 from ..ops import approach_switch
@@ -53,6 +53,41 @@ class BarrierPotential(Potential):
 
     def gradient(self, x: Tensor) -> Tensor:
         return -2 * self.a1 / (x * x * x) - self.a2 * self.a3 * torch.sigmoid(-self.a3 * (x - self.a4))
+
+
+class RestPotential(Potential):
+    """psi(x) = energy (1 - sqrt(x / range))^3 for 0 < x < range, 0 beyond, per coordinate: the rest potential a
+    barrier leaf forces with by default (``BarrierLeaf(rest=...)``).
+
+    Why: the barrier's geometry and energy act on motion only (eq. 132-135), so a pull held into a boundary has no
+    resting point inside: the state creeps toward it for ever (a margin of 1e-14 after 200 steps of a pull into a
+    corner) and every step there is stiff. This term gives the pull's potential a minimum inside: a pull of force F
+    (in x's units) rests where |psi'| = 3 energy (1 - u)^2 / (2 u range) = F, u = sqrt(x / range), a margin > 0 for
+    every finite F (about 2.25 energy^2 / (range F^2) once F >> energy / range). Its shape: the force grows without
+    bound at the boundary (as 1 / sqrt(x)) but the potential does not (psi <= ``energy``), so a start next to a
+    boundary (1e-9 away) is pushed off with at most ``energy`` of work, where an unbounded a1 / x^2 would release
+    a1 / x^2 (a row launched at km/s that the safe step cannot follow: frozen); it is exactly zero, with its first
+    two derivatives, at and beyond ``range``, so a fabric's minima farther than ``range`` from every boundary are the
+    forcing potential's own. Bounded below (by 0) and with a gradient bounded wherever x >= any x0 > 0, it keeps
+    the theorems' conditions on the interior (a finite potential, Def. 4.3, on every set away from the boundary,
+    which the barriers keep the state in).
+    """
+
+    elementwise = True
+
+    def __init__(self, energy: float = 10.0, range: float = 0.1):
+        super().__init__()
+        self.energy, self.range = check_positive(energy, "energy"), check_positive(range, "range")
+
+    def _u(self, x: Tensor) -> Tensor:
+        return torch.sqrt((x / self.range).clamp(0.0, 1.0))
+
+    def forward(self, x: Tensor) -> Tensor:
+        return self.energy * (1 - self._u(x)) ** 3
+
+    def gradient(self, x: Tensor) -> Tensor:
+        u = self._u(x)
+        return -1.5 * self.energy / self.range * (1 - u) ** 2 / torch.where(u > 0, u, torch.ones_like(u))
 
 
 BARRIER_METRICS = ("complete", "paper")
@@ -147,7 +182,11 @@ class DistanceRows:
 class BarrierLeaf(Leaf):
     """A leaf group of barriers on the distances ``map`` (B, m) produces; all must stay > 0.
 
-    On a ``DistanceMap`` with an ``activation`` distance the leaf is switched off beyond it (module docstring)."""
+    ``rest``: a potential on the same distances that the leaf adds to the fabric's forcing, so that a pull into the
+    boundary comes to rest at a positive margin (default ``RestPotential()``: energy 10, range 0.1, exactly zero
+    beyond it; ``None``: none, the paper's barrier, eq. 132-135, which a held pull creeps into for ever). On a
+    ``DistanceMap`` with an ``activation`` distance the leaf, its rest potential included, is switched off beyond it
+    (module docstring)."""
 
     barrier = True
 
@@ -162,10 +201,16 @@ class BarrierLeaf(Leaf):
         a4: float = 5.0,
         metric: str = "complete",
         edge: float = 0.1,
+        rest: Potential | None | str = "default",
     ):
         potential = BarrierPotential(a1, a2, a3, a4)
         energy = BarrierEnergy(lam, metric, edge)
         super().__init__(map, energy, PotentialGeometry(potential, check_positive(gain, "gain")))
+        if isinstance(rest, str) and rest == "default":
+            rest = RestPotential()
+        if rest is not None and not (isinstance(rest, Potential) and rest.elementwise):
+            raise TypeError(f"rest must be None or an elementwise Potential (e.g. RestPotential()); got {rest!r}")
+        self.rest = rest
 
     @property
     def activation(self) -> float | None:
@@ -199,26 +244,22 @@ class BarrierLeaf(Leaf):
         Mk = Me * Jdqd
         return LeafTerms(J, Me, Me * h2 + Mk, fe + Mk, He)
 
+    def forcing(self, ctx: Context, value: bool = False) -> ForcingTerms | None:
+        """The rest potential's J, d_x psi (B, m) and, if ``value``, psi (B,), switched as the leaf is; None without
+        one."""
+        if self.rest is None:
+            return None
+        x, _, _, J = ctx(self.map)
+        grad, psi = self.rest.gradient(x), self.rest(x) if value else None
+        switch = self.switch(ctx, x)
+        if switch is not None:
+            w, dw = switch
+            grad = w * grad + dw * (self.rest(x) if psi is None else psi)
+            psi = None if psi is None else w * psi
+        return ForcingTerms(J, grad, None if psi is None else psi.sum(-1))
+
     def report(self, ctx: Context, metric: Tensor) -> tuple[Tensor, Tensor, Tensor]:
         if not isinstance(self.map, DistanceMap):
             return super().report(ctx, metric)
         lin = ctx(self.map)
         return self.map.report(ctx, 0.5 * lin.xd * metric * lin.xd)
-
-
-class RestBarrier(Forcing):
-    """A fixed repulsive potential psi = a1 / x^2 on a barrier leaf's distances (eq. 133's first term), switched off
-    beyond the leaf's activation distance as the leaf is (``presets.rest_barriers``)."""
-
-    def __init__(self, leaf: BarrierLeaf, a1: float):
-        super().__init__(leaf.map, BarrierPotential(a1=a1, a2=0.0))
-        self.leaf = [leaf]  # a plain list: the leaf is the fabric's module, not this term's
-
-    def terms(self, ctx: Context, value: bool = False) -> ForcingTerms:
-        switch = self.leaf[0].switch(ctx, ctx(self.map).x)
-        if switch is None:
-            return super().terms(ctx, value)
-        x, _, _, J = ctx(self.map)
-        w, dw = switch
-        psi = self.potential(x)
-        return ForcingTerms(J, w * self.potential.gradient(x) + dw * psi, (w * psi).sum(-1) if value else None)
