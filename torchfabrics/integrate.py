@@ -16,9 +16,9 @@ barrier at rest at (q, qd) (rate exactly 0: a row released from rest or from a s
 that a row at rest against a wall, or launched from next to one, could never move. Of a barrier that was receding
 (rate > 0) and turned within the step, at most ``Safety.exemption`` tol (default 1) is: so He + psi rises by at most
 (1 + exemption) tol per substep besides the energy of barriers released from rest. Measured (``bench/bench_corner``:
-a pull held into a corner, 4 rows x 200 steps of dt 0.05): with a rest potential (psi = 0.002 / x^2, ``presets.rest``) leaving
-all of a turned barrier's energy out let the row chatter between receding and approaching, gaining energy at each
-turn: 206 stalled row-steps of 800 and one-step rises of He + psi up to 0.043 (1 + |E|) with semi-implicit Euler,
+a pull held into a corner, 4 rows x 200 steps of dt 0.05): with a rest potential (psi = 0.002 / x^2, ``presets.rest``)
+leaving all of a turned barrier's energy out let the row chatter between receding and approaching, gaining energy at
+each turn: 206 stalled row-steps of 800 and one-step rises of He + psi up to 0.043 (1 + |E|) with semi-implicit Euler,
 7 and 0.0033 with the bound (euler 380 and 0.049, 334 and 0.0015; rk4 108 and 0.066, 4 and 0.00087). Without a
 rest potential the rows stall against the wall and what rises is the energy of barriers released from rest: up to
 1.5 (semi-implicit) and 15 (euler) x (1 + |E|) in one step, the same with either rule.
