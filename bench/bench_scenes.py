@@ -149,9 +149,12 @@ def approaching(panda, fabric, B: int, speed: float, given: bool, seed: int, ste
     target = choices[torch.randint(0, len(choices), (B,), generator=g)]
     u = torch.nn.functional.normalize(torch.randn(B, 3, generator=g, dtype=D), dim=-1)
     r = 0.05 + 0.05 * torch.rand(B, generator=g, dtype=D)
-    travel = radii[target] + r + 0.6
+    # the ball stops where the sphere was, at a step's end: within every step it moves as the fabric is told (a
+    # ball halting mid-step would decelerate without telling it)
+    stop = torch.ceil((radii[target] + r + 0.6) / speed / SAFE_DT) * SAFE_DT
+    travel = speed * stop
     start = points_map(q).view(B, -1, 3)[torch.arange(B), target] + u * travel[:, None]
-    velocity, stop = -u * speed, travel / speed
+    velocity = -u * speed
     goal = panda.end_effector()(q).view(B, 3)
     position = lambda t: start + velocity * torch.clamp(torch.as_tensor(t, dtype=D), max=stop)[:, None]  # noqa: E731
     qd = torch.zeros_like(q)

@@ -67,7 +67,7 @@ class PlanarArmConfig(TaskConfig):
     extra_radius: tuple[float, float] = (0.15, 0.3)
     free_margin: float = 0.25
     gap: float = 0.5
-    rest_barrier: float = 0.02  # larger than the point mass's: link points near the base feel amplified forces
+    rest_barrier: float = 0.02  # presets.rest; larger than the point mass's: points near the base feel more
     max_episode_steps: int = 150
 
     def __post_init__(self) -> None:

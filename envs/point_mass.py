@@ -60,7 +60,7 @@ class PointMassConfig(TaskConfig):
     aim_noise: float = 0.35  # trap episodes: start direction noise (rad) around the cup axis
     barrier_gain: float = 0.25  # limit/obstacle geometry gain (eq. 132, 140; paper 0.25)
     barrier_lam: float = 0.25  # limit/obstacle energy metric (eq. 134; paper 0.25)
-    rest_barrier: float = 0.002  # a1 of the fixed repulsive potential on limits and obstacles (presets.rest)
+    rest_barrier: float = 0.002  # a1 of a1 / x^2 on limits and obstacles (presets.rest; 0: the default RestPotential)
     max_episode_steps: int = 150
 
     def __post_init__(self) -> None:

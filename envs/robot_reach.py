@@ -71,7 +71,7 @@ class RobotReachConfig(TaskConfig):
     damping_rate: float = 5.0
     damping_radius: float = 0.15
     speed: float = 1.5  # joint-space speed control (rad/s)
-    rest_barrier: float = 0.01  # a1 of presets.rest on limits, obstacles and self-collision pairs
+    rest_barrier: float = 0.01  # a1 of presets.rest on limits, obstacles, self pairs (0: the default RestPotential)
     max_episode_steps: int = 100
     # scene options (lengths in the scene unit U: m for PandaReach-v0, reaches R for Reach-v0; speeds U/s)
     table: str = ""  # "": none; "plane": a Planes half-space z >= table_height; "box": a Boxes top, table_thickness
