@@ -115,8 +115,9 @@ def test_a_start_state_outside_the_limits_is_rejected_by_the_fabric():
 @pytest.mark.parametrize("rest", ["default", None])
 def test_joint_limits_hold_against_a_goal_outside_them(rest):
     """The attractor pulls toward (3, 0.2), outside the box [-1, 1]^2: the particles stop inside it.
-    With the default rest potential (``RestPotential``) they come to rest where it balances the pull: qd -> 0 and
-    the total potential's gradient d_q psi -> 0, at a margin inside its range (0.1). Without one (``rest=None``, the
+    With the default rest potential (``RestPotential``) they come to rest across the limit where it balances the
+    pull (the x parts of qd and of the total potential's gradient d_q psi -> 0), at a margin inside its range (0.1;
+    y still slides along the wall). Without one (``rest=None``, the
     paper's barriers) they are pressed against x = 1 and creep toward it (the forcing is finite, the barrier
     unbounded). (A goal that drives particles into a corner of the box is the stiff case: see the fig. 3 example.)"""
     goal_map = GoalOffset()
