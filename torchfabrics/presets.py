@@ -186,10 +186,11 @@ def planar_arm_fabric(
     # obstacles: the true links (segments between the joints), not points on them (a link passes between points
     # 0.4 m apart through a circle of radius 0.15); the floor: points that include every joint and the tip, a
     # straight link's lowest points, so the floor barrier keeps the whole link above the floor
-    limits = JointLimits(arm.lower, arm.upper, rest=rest(c.rest_barrier))
-    obstacles = SegmentObstacles(arm.joint_points() if joints is None else joints, dim=2, rest=rest(c.rest_barrier))
-    floor_points = arm.link_points(c.points_per_link) if floor_points is None else floor_points
-    floor = FloorAvoidance(floor_points, dim=2, rest=rest(c.rest_barrier))
+    resting = rest(c.rest_barrier)
+    limits = JointLimits(arm.lower, arm.upper, rest=resting)
+    obstacles = SegmentObstacles(arm.joint_points() if joints is None else joints, dim=2, rest=resting)
+    floor = FloorAvoidance(arm.link_points(c.points_per_link) if floor_points is None else floor_points, dim=2,
+                           rest=resting)  # fmt: skip
     leaves = [BaseInertia(), limits, obstacles, floor, RedundancyResolution(c.ready, c.posture_weight), leaf]
     return Fabric(leaves, [forcing], _damping(c, goal), SpeedControl(speed=c.speed))
 
@@ -241,7 +242,8 @@ def reaching_fabric(
     weights["a_m"] = c.attractor_weight_rate
     goal = GoalOffset() @ (robot.end_effector() if end_effector is None else end_effector)
     leaf, forcing = attractor(goal, k=c.attractor_gain, **weights)
-    limits = JointLimits(robot.lower, robot.upper, skip_infinite=True, rest=rest(c.rest_barrier))
+    barrier = {"lam": c.barrier_lam, "rest": rest(c.rest_barrier)}  # the sphere groups' (the limits' rest too)
+    limits = JointLimits(robot.lower, robot.upper, skip_infinite=True, rest=barrier["rest"])
     posture = RedundancyResolution(robot.ready, lam=c.posture_weight)
     leaves, forces, barriers = [BaseInertia(scale=c.base_inertia), limits, posture, leaf], [forcing], [limits]
     if orientation:
@@ -252,11 +254,9 @@ def reaching_fabric(
     points = robot.collision_points() if points is None and robot.spheres is not None else points
     if obstacles:
         radii, near = robot.sphere_radii, c.activation
-        barrier = {"lam": c.barrier_lam, "rest": rest(c.rest_barrier)}
         barriers.append(ObstacleAvoidance(points, dim=3, radii=radii, activation=near, **barrier))
     if self_collision and len(robot.self_collision_pairs):
         pairs = robot.self_collision_pairs
-        barrier = {"lam": c.barrier_lam, "rest": rest(c.rest_barrier)}
         barriers.append(SelfCollision(points, robot.sphere_radii, pairs, activation=c.activation, **barrier))
     return Fabric([*leaves, *barriers[1:]], forces, _damping(c, goal), SpeedControl(speed=c.speed))
 

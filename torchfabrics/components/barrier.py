@@ -217,10 +217,15 @@ class BarrierLeaf(Leaf):
         """The map's activation distance (m), or None."""
         return getattr(self.map, "activation", None)
 
-    def switch(self, ctx: Context, x: Tensor) -> tuple[Tensor, Tensor] | None:
-        """The rows' factor w (B, m) and dw/dx: the activation switch times the map's row weights, or None (1)."""
+    def switch(self, ctx: Context) -> tuple[Tensor, Tensor] | None:
+        """The rows' factor w (B, m) and dw/dx: the activation switch times the map's row weights, or None (1); once
+        per context (the leaf's terms and its rest potential share it)."""
         if not isinstance(self.map, DistanceMap):
             return None
+        return ctx.shared(self, lambda: self._switch(ctx), "switch")
+
+    def _switch(self, ctx: Context) -> tuple[Tensor, Tensor] | None:
+        x = ctx(self.map).x
         weights = self.map.weights(ctx)
         if self.activation is None:
             return None if weights is None else (weights, torch.zeros_like(weights))
@@ -231,7 +236,7 @@ class BarrierLeaf(Leaf):
 
     def terms(self, ctx: Context) -> LeafTerms:
         x, xd, Jdqd, J = ctx(self.map)
-        switch = self.switch(ctx, x)
+        switch = self.switch(ctx)
         if switch is None:
             return super().terms(ctx)
         w, dw = switch
@@ -251,7 +256,7 @@ class BarrierLeaf(Leaf):
             return None
         x, _, _, J = ctx(self.map)
         grad, psi = self.rest.gradient(x), self.rest(x) if value else None
-        switch = self.switch(ctx, x)
+        switch = self.switch(ctx)
         if switch is not None:
             w, dw = switch
             grad = w * grad + dw * (self.rest(x) if psi is None else psi)
