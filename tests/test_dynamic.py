@@ -20,7 +20,7 @@ from torchfabrics.components import (
     Spheres,
     attractor,
 )
-from torchfabrics.integrate import later, safe_step
+from torchfabrics.integrate import Safety, evaluate, later, propose, safe_step
 from torchfabrics.presets import PointMassFabric, ReachingFabric, point_mass_fabric, reaching_fabric
 from torchfabrics.robots import load_panda
 
@@ -219,6 +219,70 @@ def test_a_panda_at_rest_at_its_goal_moves_away_from_an_approaching_sphere(panda
     entered, _, moved = told_still(reaching_fabric(robot, ReachingFabric(rest_barrier=None)).double(), *still)
     assert entered is not None and abs(entered - 1.2) < 1e-9 and moved == 0.0, (entered, moved)
     assert told_still(fabric, *still)[2] > 0.05
+
+
+def test_with_moving_inputs_a_proposal_is_speed_limited_by_one_factor():
+    """With moving inputs a speed-controlled fabric's proposal whose |qd'| would rise above max(|qd|, speed_cap x the
+    speed target) is scaled back, displacement and velocity by one factor, onto that bound (to 1e-12); below it the
+    proposal is the integrator's. The point-mass preset at rest, a circle coming at it at 2 m/s."""
+    fabric = point_mass_fabric().double()
+    q, qd = torch.tensor([[0.0, 0.0], [0.0, 0.0]], dtype=D), torch.tensor([[0.0, 0.0], [0.3, 0.0]], dtype=D)
+    circle = Spheres(torch.tensor([[[0.5, 0.02]]], dtype=D).expand(2, 1, 2), torch.tensor([[0.3], [0.3]], dtype=D),
+                     velocities=torch.tensor([[[-2.0, 0.0]]], dtype=D).expand(2, 1, 2))
+    inputs = {"goal": q.clone(), "obstacles": circle}
+    start = evaluate(fabric, q, qd, inputs)
+    h = torch.full((2,), 0.05, dtype=D)
+    free = propose(fabric, q, qd, h, "semi_implicit", start, inputs, Safety(speed_cap=1e12))
+    cap = 0.01 * float(fabric.speed.speed)
+    limited = propose(fabric, q, qd, h, "semi_implicit", start, inputs, Safety(speed_cap=0.01))
+    bound = torch.clamp(qd.norm(dim=-1), min=cap)
+    assert bool((free.qd.norm(dim=-1) > bound).all())  # the limit acts on both rows (row 1: |qd| = 0.3 > cap)
+    scale = bound / free.qd.norm(dim=-1)
+    torch.testing.assert_close(limited.qd, scale[:, None] * free.qd, rtol=1e-12, atol=0)
+    torch.testing.assert_close(limited.q, q + scale[:, None] * (free.q - q), rtol=1e-12, atol=1e-15)
+    torch.testing.assert_close(limited.qd.norm(dim=-1), bound, rtol=1e-12, atol=0)
+    loose = propose(fabric, q, qd, h, "semi_implicit", start, inputs, Safety(speed_cap=1e6))
+    assert torch.equal(loose.q, free.q) and torch.equal(loose.qd, free.qd)
+
+
+# three cases drawn by ``bench_scenes``' moving section (0.5 m/s, seed 1, cases 376 / 639 / 755), inputs rounded: the
+# Panda at rest at q, a ball of radius r sent from direction u at one of its link spheres (index). Rejecting proposals
+# above the speed cap, the arm stalled into the ball in the original three (256 proposals in one step)
+DODGES = [([-0.1758, -0.6654, -0.0948, -2.1514, 0.0954, 1.4246, 1.0826], 22, [0.8381, 0.5342, 0.1106], 0.0979),
+          ([-0.2103, -0.9442, -0.0871, -2.1556, -0.1234, 1.3246, 0.6958], 28, [-0.1266, -0.7845, 0.6071], 0.0511),
+          ([0.2856, -0.4855, -0.2244, -2.4788, 0.2303, 1.8238, 1.0825], 22, [-0.1270, 0.0583, -0.9902], 0.0594)]
+
+
+def test_a_panda_dodges_a_ball_at_half_a_metre_per_second_in_a_few_proposals_per_step(panda):
+    """The three ``DODGES`` and 3 more near each (q moved by 1e-3 rad, seeded): the ball comes at 0.5 m/s until it
+    stops where the sphere was. Over 1.6 s of safe steps no row stalls or is overrun, no sphere of the arm is entered
+    and no step takes more than 32 proposals (measured: at most 11 on 30 such rows; rejecting proposals above the cap
+    instead, 43 here, and on those 30 rows up to 256, one of them stalling into the ball)."""
+    robot, fabric = panda
+    points, radii = robot.collision_points(), robot.sphere_radii
+    copies = 4
+    q = torch.tensor([c[0] for c in DODGES], dtype=D).repeat_interleave(copies, 0)
+    nudge = 1e-3 * torch.randn(q.shape, generator=torch.Generator().manual_seed(0), dtype=D)
+    q = q + nudge * (torch.arange(len(q)) % copies != 0)[:, None]
+    target = torch.tensor([c[1] for c in DODGES]).repeat_interleave(copies)
+    u = torch.nn.functional.normalize(torch.tensor([c[2] for c in DODGES], dtype=D), dim=-1).repeat_interleave(
+        copies, 0)
+    r = torch.tensor([c[3] for c in DODGES], dtype=D).repeat_interleave(copies)
+    B, speed, dt = len(q), 0.5, 0.05
+    stop = torch.ceil((radii[target] + r + 0.6) / speed / dt) * dt  # a step's end
+    start = points(q).view(B, -1, 3)[torch.arange(B), target] + u * (speed * stop)[:, None]
+    goal, qd, first = robot.end_effector()(q).view(B, 3), torch.zeros_like(q), None
+    for k in range(32):
+        t = torch.tensor(k * dt, dtype=D)
+        moving = torch.where((t < stop)[:, None], -u * speed, 0.0)
+        ball = Spheres((start - u * speed * torch.clamp(t, max=stop)[:, None])[:, None], r[:, None],
+                       velocities=moving[:, None])
+        q, qd, first, report = safe_step(fabric, q, qd, dt, "semi_implicit", first=first, goal=goal, obstacles=ball)
+        assert not bool((report.stalled | report.overrun).any()), k
+        assert int((report.substeps + report.rejected).max()) <= 32, k
+        after = start - u * speed * torch.clamp(t + dt, max=stop)[:, None]
+        gap = (points(q).view(B, -1, 3) - after[:, None]).norm(dim=-1) - radii - r[:, None]
+        assert float(gap.min()) > 0, (k, float(gap.min()))
 
 
 @pytest.fixture(scope="module")

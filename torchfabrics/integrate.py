@@ -38,25 +38,27 @@ loop over rows), so the cost grows with the rows near a boundary, not with B.
 
 Moving obstacles and goals (inputs with velocities: a dynamic fabric, ``torchfabrics.fabric``). The inputs are those
 at the step's start; each proposal is evaluated with them moved to its own time (``tree.advance``: each obstacle
-predicted from its velocity and acceleration), and accepted iff it is finite, every barrier distance to the *moved*
-obstacles keeps its fraction and, for a fabric with speed control, |qd| does not rise above the larger of its start
-value and ``Safety.speed_cap`` times the target speed (in continuous time speed control keeps d|qd|^2/dt <= 0 above
-the target, ``torchfabrics.fabric``; a stiff barrier's reaction to an obstacle coming at a robot at rest is then
-split instead of taken in one explosive step). The energy test is left out: a moving obstacle or goal does work on
-the fabric, so He + psi may rise. What holds: every state a step returns is outside every obstacle where it is at
-that time, by the same induction, as long as the robot can get away. What does not: an obstacle faster than the
-robot can retreat, or one that pins it against a limit or another obstacle, can reach it; the row's proposals then
-fail until it stalls, and if at the step's end (obstacles moved by dt) a barrier distance is <= 0 the row is
-*overrun*: held at rest where it was, reported per row (``StepReport.overrun``; the envs end the episode with its own
-reason), never raised; later steps hold it while the obstacle is on it. Only states at step ends are tested: an
-obstacle small and fast enough to cross a robot point within one step is not seen. ``rollout`` moves the inputs by
-dt after every step.
+predicted from its velocity and acceleration), and accepted iff it is finite and every barrier distance to the
+*moved* obstacles keeps its fraction. For a fabric with speed control a proposal is first *speed limited*: where
+|qd'| would rise above the larger of |qd| and ``Safety.speed_cap`` times the target speed, its displacement and
+velocity are scaled back by one factor (in continuous time speed control keeps d|qd|^2/dt <= 0 above the target,
+``torchfabrics.fabric``), so a stiff barrier's reaction to an obstacle coming at a robot at rest is neither taken in
+one explosive step nor split into ever smaller ones at the cap (rejecting such proposals instead, a Panda dodging a
+ball at 0.5 m/s needed up to 1,413 proposals in one 0.05 s step, and stalled into it at the 256 allowed). The limit
+only removes speed and the positions are tested after it, so the induction below is unchanged. The energy test is
+left out: a moving obstacle or goal does work on the fabric, so He + psi may rise. What holds: every state a step
+returns is outside every obstacle where it is at that time, by the same induction, as long as the robot can get away.
+What does not: an obstacle faster than the robot can retreat, or one that pins it against a limit or another obstacle,
+can reach it; the row's proposals then fail until it stalls, and if at the step's end (obstacles moved by dt) a barrier
+distance is <= 0 the row is *overrun*: held at rest where it was, reported per row (``StepReport.overrun``; the envs end
+the episode with its own reason), never raised; later steps hold it while the obstacle is on it. Only states at step
+ends are tested: an obstacle small and fast enough to cross a robot point within one step is not seen. ``rollout`` moves
+the inputs by dt after every step.
 """
 
 from __future__ import annotations
 
 import dataclasses
-import math
 from collections.abc import Callable
 from contextlib import contextmanager
 from dataclasses import dataclass
@@ -131,8 +133,8 @@ class Safety:
 
     fraction: each barrier distance keeps at least this share of itself per step, in (0, 1).
     energy_rate: allowed relative rise of He + psi per second of a step (the integrator's error), >= 0.
-    speed_cap: with moving inputs (whose work may raise the energy), a step may not take |qd| above the larger of the
-        start's and ``speed_cap`` times the fabric's speed-control target, > 0 (no cap without speed control).
+    speed_cap: with moving inputs (whose work may raise the energy), a proposal's |qd| is limited to the larger of the
+        start's and ``speed_cap`` times the fabric's speed-control target, > 0 (no limit without speed control).
     max_halvings: a row whose step would fall below dt / 2**max_halvings stalls, in [1, 52] (a float64 mantissa);
         the default 40 lets a row at rest 1e-6 from a barrier (its stiff time scale ~ x^2) get away instead of stall.
     max_proposals: a row that has made this many proposals within one step stalls, in [1, 4096] (the bound on a
@@ -224,12 +226,21 @@ def propose(
     first stage: no second evaluation at (q, qd)): the proposal, the fabric's evaluation there and whether it
     passes the safe step's tests. Pure tensor code without value checks (a proposal may lie outside: it is
     tested, not raised on), so it compiles."""
+    moving = tree.moving(inputs)
     with unchecked():
         q1, qd1 = _integrator(method)(fabric, q, qd, h[:, None], inputs, start.qdd)
+        if moving and fabric.speed is not None:  # the speed limit (module docstring)
+            q1, qd1 = _limit(q, qd, q1, qd1, safety.speed_cap * float(fabric.speed.speed))
         new = evaluate(fabric, q1, qd1, later(inputs, h))
-    moving = qd if tree.moving(inputs) else None
-    speed = math.inf if fabric.speed is None else float(fabric.speed.speed)
-    return Proposal(q1, qd1, new, _accept(start, new, q1, qd1, h, safety, moving, speed))
+    return Proposal(q1, qd1, new, _accept(start, new, q1, qd1, h, safety, moving))
+
+
+def _limit(q: Tensor, qd: Tensor, q1: Tensor, qd1: Tensor, cap: float) -> tuple[Tensor, Tensor]:
+    """The proposal (q1, qd1) from (q, qd) scaled back, displacement and velocity by one factor per row, so that
+    |qd1| <= max(|qd|, cap) (a non-finite proposal is left to the finiteness test)."""
+    most = torch.clamp(_norm(qd), min=cap)
+    scale = torch.where(_norm(qd1) > most, most / _norm(qd1), torch.ones_like(most))[:, None]
+    return q + scale * (q1 - q), scale * qd1
 
 
 def _accept(
@@ -239,17 +250,15 @@ def _accept(
     qd: Tensor,
     h: Tensor,
     safety: Safety,
-    moving: Tensor | None = None,
-    speed: float = math.inf,
+    moving: bool = False,
 ) -> Tensor:
     """(B,) bool: the proposal (q, qd) with its evaluation ``new`` passes the safe step's tests against ``start``;
-    with moving inputs (``moving``: the start's velocities) the speed test replaces the energy test (``speed``: the
-    fabric's speed-control target)."""
+    with moving inputs (``moving``) the energy test is left out (module docstring)."""
     eps = torch.finfo(q.dtype).eps
     finite = torch.isfinite(torch.cat([q, qd, new.qdd, new.energy[:, None], new.barriers], -1)).all(-1)
     inside = (new.barriers >= safety.fraction * start.barriers).all(-1)
-    if moving is not None:  # speed control keeps |qd| from rising above its target (module docstring); a step may not
-        return finite & inside & (_norm(qd) <= torch.clamp(_norm(moving), min=safety.speed_cap * speed))
+    if moving:
+        return finite & inside
     tol = (safety.energy_rate * h + 1e3 * eps) * (1 + start.energy.abs())
     # a barrier that starts approaching within the step switches its metric on (eq. 135): the step's velocity came
     # from the unswitched (finite) acceleration, and its energy weighted by the new metric is not a rise
