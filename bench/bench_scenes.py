@@ -8,10 +8,11 @@ float64 for the behaviour).
 3. Moving obstacles: the Panda at rest at its goal, a sphere approaching one of its link spheres from a random
    direction at 0.1, 0.5 and 1.0 m/s until it stops where that sphere's center was (it must give way), rolled out
    for 3 s of safe steps. The fabric is given the obstacle's velocity, or told it stands still (its position updated
-   every step). A case that ends with the obstacle in a link sphere is *unavoidable* when the struck point cannot move
-   away as fast as the obstacle comes at the fabric's speed limit (|qd| = ``speed``: escape speed = speed |J_p^T n|),
-   a joint is within 0.05 rad of its limit, or the obstacle is wedged between two links (within 1 cm of spheres of
-   another link on its other side); else *avoidable*.
+   every step). A case that ends with the obstacle in a link sphere is *unavoidable* when no joint velocity within the
+   fabric's speed limit (|qd| <= ``speed``) opens the gaps of every link sphere within 5 mm of the ball as fast as the
+   ball closes them (certified, ``cannot_escape``: a sphere whose escape speed is below the ball's, a ball wedged
+   between links, one pressing on the shoulder's spheres around joint 1's axis), it touches the base, or a joint is
+   within 0.05 rad of its limit; else *avoidable*.
 4. A moving goal: the TCP traces a circle (radius 0.1 m, period 4 s) as a ``Goal`` with its velocity and acceleration;
    tracking error after the first period, with the reaching fabric's attractor and with a stiffer one for
    trajectory following (near weight m_hi = 10, gain k = 10).
@@ -28,6 +29,7 @@ import math
 import time
 
 import torch
+from torch import Tensor
 
 import torchfabrics as tf
 from torchfabrics.checks import unchecked
@@ -137,6 +139,28 @@ def activation_choice(cases: int = 64, seconds: float = 8.0) -> None:
               f"{1e3 * float(nearest):.1f} | {1e6 * per:.0f} |", flush=True)
 
 
+NEAR = 0.005  # m: the link spheres within this of the ball are the body it must get away from
+
+
+def cannot_escape(opening: Tensor, closing: Tensor, near: Tensor, limit: float, iterations: int = 2000) -> Tensor:
+    """(R,) bool, certified: no joint velocity |qd| <= ``limit`` opens every ``near`` (R, S) gap, gap_s' = opening_s .
+    qd - closing_s ((R, n, S), (R, S)). By the minimax theorem max_qd min_s gap_s' = min over weights lambda on the
+    near spheres (a simplex) of limit |opening lambda| - closing . lambda; every lambda bounds it from above, so a
+    negative value at any lambda (found by exponentiated gradient) proves it (one sphere, lambda = e_s: its escape
+    speed limit |J^T n| below the ball's; two opposed spheres: the ball wedged between them)."""
+    lam = near.to(opening.dtype) / near.sum(-1, keepdim=True).clamp_min(1)  # (a row with none near: lambda = 0, never certified)
+    best = torch.full(near.shape[:1], math.inf, dtype=opening.dtype)
+    for k in range(iterations):
+        v = torch.einsum("rjs,rs->rj", opening, lam)
+        norm = v.norm(dim=-1, keepdim=True)
+        best = torch.minimum(best, limit * norm[:, 0] - (closing * lam).sum(-1))
+        grad = limit * torch.einsum("rjs,rj->rs", opening, v / norm.clamp_min(1e-12)) - closing
+        step = 0.5 / math.sqrt(1 + k) * grad / grad.abs().amax(-1, keepdim=True).clamp_min(1e-12)
+        lam = torch.where(near, lam * torch.exp(-step), 0.0)
+        lam = lam / lam.sum(-1, keepdim=True).clamp_min(1e-300)
+    return near.any(-1) & (best < 0)
+
+
 def approaching(panda, fabric, B: int, speed: float, given: bool, seed: int, steps: int = 60):
     """Section 2's cases for one speed: (penetrated or overrun (B,), unavoidable (B,), min clearance of the rest)."""
     D = torch.float64
@@ -173,20 +197,16 @@ def approaching(panda, fabric, B: int, speed: float, given: bool, seed: int, ste
         y = points_map(q).view(B, -1, 3)
         gap = torch.where(movable, (y - c[:, None]).norm(dim=-1) - radii - r[:, None], math.inf)  # (B, S)
         new = alive & ((gap.amin(-1) <= 0) | (report.overrun if report.overrun is not None else False))
-        if bool(new.any()):  # why: can the struck point get away as fast as the obstacle comes?
+        if bool(new.any()):  # why: could the body near the ball get away as fast as it comes?
             idx = torch.nonzero(new).flatten()
-            p = gap[idx].argmin(-1)
-            n = torch.nn.functional.normalize(y[idx, p] - c[idx], dim=-1)
+            near = gap[idx] < NEAR  # (R, S): the link spheres the ball touches
+            n = torch.nn.functional.normalize(y[idx] - c[idx, None], dim=-1)  # (R, S, 3) from the ball
             J = linearize(points_map, q[idx], torch.zeros_like(q[idx])).J.dense().view(len(idx), -1, 3, 7)
-            escape = limit * (n[:, :, None] * J[torch.arange(len(idx)), p]).sum(1).norm(dim=-1)
-            coming = (n * moving[idx]).sum(-1).clamp_min(0)  # the obstacle's speed toward the point
+            opening = torch.einsum("rsk,rskj->rjs", n, J)  # (R, 7, S): d gap_s / d qd
+            closing = (n * moving[idx, None]).sum(-1)  # (R, S): the ball's speed toward each sphere
             margin = torch.minimum(q[idx] - panda.lower, panda.upper - q[idx]).amin(-1)
-            # wedged: within 1 cm of spheres of two links on opposite sides of it
-            close = gap[idx] < 0.01  # (R, S)
-            u = torch.nn.functional.normalize(y[idx] - c[idx, None], dim=-1)  # (R, S, 3) from the obstacle
-            other = points_map.frames[None] != points_map.frames[p][:, None]  # (R, S): another link
-            opposed = ((u * n[:, None]).sum(-1) < 0) & close & other
-            unavoidable[idx] = (escape < coming) | (margin < 0.05) | opposed.any(-1)
+            base = ((y[idx] - c[idx, None]).norm(dim=-1) - radii - r[idx, None] <= 0)[:, ~movable].any(-1)
+            unavoidable[idx] = base | (margin < 0.05) | cannot_escape(opening, closing, near, limit)
         nearest = torch.minimum(nearest, torch.where(alive & ~new, gap.amin(-1), math.inf))
         hit |= new
     return hit, unavoidable, nearest
