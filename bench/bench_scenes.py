@@ -1,9 +1,10 @@
 """Report: scenes as robots meet them, as the README's Markdown tables (the Panda reaching fabric, float32 for cost,
 float64 for the behaviour).
 
-1. Cost of what exists vs what is near (B = 1024, eager and ``tf.compile``): 5 spheres near the arm; the same 5 and 95
-   spread over the room (2-3 m away); the 5 and a 1,000-point cloud spread over the room; the largest change of qdd
-   the far obstacles make, and the dense evaluation (no activation distance) for comparison.
+1. Cost of what exists vs what is near (B = 1024, eager and ``tf.compile``, compiled with ``capacity`` = 16 slots per
+   set where there is an activation distance): 5 spheres near the arm; the same 5 and 95 spread over the room (2-3 m
+   away); the 5 and a 1,000-point cloud spread over the room; the largest change of qdd the far obstacles make, and
+   the dense evaluation (no activation distance) for comparison.
 2. The default activation distance: reaching with balls near the path for none (every pair), 0.2, 0.3 and 0.5 m.
 3. Moving obstacles: the Panda at rest at its goal, a sphere approaching one of its link spheres from a random
    direction at 0.1, 0.5 and 1.0 m/s until it stops where that sphere's center was (it must give way), rolled out
@@ -69,6 +70,9 @@ def near_and_far(panda, B: int, dtype, seed: int = 0):
     return cast(q), cast(qd), cast(goal), sets
 
 
+CAPACITY = 16  # the compiled fabric's obstacle slots per set and state (eager: as many as the most crowded row needs)
+
+
 def cost(B: int, compile_too: bool) -> None:
     panda = load_panda()
     dtype = torch.float32
@@ -79,8 +83,11 @@ def cost(B: int, compile_too: bool) -> None:
           + ("compiled (us/state) | ratio to 5 | " if compile_too else "") + "max |qdd change| / |qdd| |")
     print("|---|---:|---:|---:|" + ("---:|---:|" if compile_too else "") + "---:|")
     for activation in (None, 0.3):
-        fabric = reaching_fabric(panda, dataclasses.replace(ReachingFabric(), activation=activation)).to(dtype)
-        compiled = tf.compile(fabric) if compile_too else None
+        config = dataclasses.replace(ReachingFabric(), activation=activation)
+        fabric = reaching_fabric(panda, config).to(dtype)
+        capacity = None if activation is None else CAPACITY  # a graph evaluates every slot, or a fixed number
+        fast = reaching_fabric(panda, dataclasses.replace(config, capacity=capacity)).to(dtype)
+        compiled = tf.compile(fast) if compile_too else None
         base, base_c, reference = None, None, None
         for name, obstacles in scenes.items():
             with torch.no_grad():
@@ -148,7 +155,7 @@ def cannot_escape(opening: Tensor, closing: Tensor, near: Tensor, limit: float, 
     near spheres (a simplex) of limit |opening lambda| - closing . lambda; every lambda bounds it from above, so a
     negative value at any lambda (found by exponentiated gradient) proves it (one sphere, lambda = e_s: its escape
     speed limit |J^T n| below the ball's; two opposed spheres: the ball wedged between them)."""
-    lam = near.to(opening.dtype) / near.sum(-1, keepdim=True).clamp_min(1)  # (a row with none near: lambda = 0, never certified)
+    lam = near.to(opening.dtype) / near.sum(-1, keepdim=True).clamp_min(1)  # none near: lambda = 0, never certified
     best = torch.full(near.shape[:1], math.inf, dtype=opening.dtype)
     for k in range(iterations):
         v = torch.einsum("rjs,rs->rj", opening, lam)

@@ -213,3 +213,39 @@ def test_compiled_panda_equals_eager_in_float64():
         }
         close(compiled(q, qd, **inputs), fabric(q, qd, **inputs), torch.float64)
     assert (compiled.compiles, compiled.fallbacks) == (1, 0)
+
+
+def test_a_compiled_capacity_evaluates_the_nearest_slots_and_equals_eager():
+    """A point among 12 circles (more than ``SCREEN`` slots: screened) with an activation distance of 0.5 and a compiled
+    ``capacity`` of 2: the compiled fabric evaluates each state's 2 nearest slots and equals the eager fabric (which
+    takes every slot within the distance) to 1e-10 in every row, the rows with 3 circles within it included (they
+    report NaN in the graph, and the call takes the eager path: one fallback)."""
+    from torchfabrics.components import BaseInertia, GoalOffset, ObstacleAvoidance, attractor
+    from torchfabrics.components.obstacles import SCREEN
+
+    leaf, force = attractor(GoalOffset())
+    fabric = tf.Fabric([BaseInertia(), ObstacleAvoidance(dim=2, activation=0.5, capacity=2), leaf], [force],
+                       tf.Damping(map=GoalOffset()), tf.SpeedControl()).double()
+    D, K = torch.float64, 12
+    assert K > SCREEN
+    ring = torch.stack([torch.cos(torch.arange(K) * 2 * torch.pi / K), torch.sin(torch.arange(K) * 2 * torch.pi / K)],
+                       -1).to(D)
+    q = torch.tensor([[0.0, 0.0], [1.2, 0.0], [2.8, 0.1], [0.4, 0.6], [-2.5, 0.0]], dtype=D)
+    qd = 0.3 * torch.randn(5, 2, generator=torch.Generator().manual_seed(0), dtype=D)
+    B = q.shape[0]
+    circles = Spheres((3.0 * ring)[None].expand(B, K, 2), torch.full((B, K), 0.2, dtype=D))
+    inputs = {"goal": torch.zeros(B, 2, dtype=D), "obstacles": circles}
+    near = (circles.signed_distance(q[:, None]).view(B, K) < 0.5).sum(-1)
+    assert int(near.max()) <= 2 and int(near.min()) == 0  # the states below the capacity first
+    compiled = tf.compile(fabric)
+    for _ in range(2):  # the first call is eager, the second compiles
+        got = compiled(q, qd, **inputs)
+    close(got, fabric(q, qd, **inputs), D)
+    assert compiled.fallbacks == 0
+    three = 0.5 * ring[::4]  # three circles 0.3 from the origin, the other nine of the ring far
+    crowded = Spheres(torch.cat([three, 3.0 * ring[:K - 3]])[None].expand(B, K, 2), circles.radii)
+    origin = torch.zeros(B, 2, dtype=D)
+    assert int((crowded.signed_distance(origin[:, None]).view(B, K) < 0.5).sum(-1).min()) == 3
+    more = {"goal": inputs["goal"] + 1.0, "obstacles": crowded}
+    close(compiled(origin, qd, **more), fabric(origin, qd, **more), D)
+    assert compiled.fallbacks == 1

@@ -179,6 +179,8 @@ def test_bad_constants_raise_naming_the_field():
         (lambda: PandaFabric(barrier_lam=float("nan")), "barrier_lam"),
         (lambda: ReachingFabric(orientation_length=0.0), "orientation_length"),
         (lambda: ReachingFabric().scaled(-1.0), "scale"),
+        (lambda: ReachingFabric(capacity=0), "capacity"),
+        (lambda: ReachingFabric(activation=None, capacity=8), "capacity needs an activation distance"),
         (lambda: planar_arm_fabric(PlanarArm((1.0, 1.0))), "ready"),
     ]:
         with pytest.raises(ValueError, match=message):

@@ -117,10 +117,15 @@ class ReachingFabric:
     speed: float = 1.5  # joint-space speed control (rad/s)
     rest_barrier: float | None = 0.0  # a1 of ``rest`` on limits, obstacles and self-collision pairs; 0: the default
     activation: float | None = 0.3  # m: obstacle and self-collision barriers are exactly zero beyond it (None: never)
+    capacity: int | None = None  # compiled: obstacle slots per set and state (None: every slot); needs an activation
 
     def __post_init__(self) -> None:
         if self.activation is not None:
             check_positive(self.activation, "activation")
+        if self.capacity is not None:
+            check_int(self.capacity, "capacity", 1)
+            if self.activation is None:
+                raise ValueError("capacity needs an activation distance (the slots beyond it are the ones left out)")
         positive = ("base_inertia", "posture_weight", "attractor_gain", "attractor_sharpness", "attractor_near_weight")
         positive += ("attractor_weight_rate", "orientation_gain", "orientation_length", "barrier_lam")
         _check(self, (*positive, "damping_minimum", "damping_rate", "speed"))
@@ -254,7 +259,7 @@ def reaching_fabric(
     points = robot.collision_points() if points is None and robot.spheres is not None else points
     if obstacles:
         radii, near = robot.sphere_radii, c.activation
-        barriers.append(ObstacleAvoidance(points, dim=3, radii=radii, activation=near, **barrier))
+        barriers.append(ObstacleAvoidance(points, dim=3, radii=radii, activation=near, capacity=c.capacity, **barrier))
     if self_collision and len(robot.self_collision_pairs):
         pairs = robot.self_collision_pairs
         barriers.append(SelfCollision(points, robot.sphere_radii, pairs, activation=c.activation, **barrier))
