@@ -14,10 +14,12 @@ float64 for the behaviour).
    ball closes them (certified, ``cannot_escape``: a sphere whose escape speed is below the ball's, a ball wedged
    between links, one pressing on the shoulder's spheres around joint 1's axis), it touches the base, or a joint is
    within 0.05 rad of its limit; else *avoidable*.
-4. A moving goal: the TCP traces a circle (radius 0.1 m, period 4 s) as a ``Goal`` with its velocity and acceleration;
+4. Crossing balls: the Panda reaching from its ready pose to random targets while 2-4 balls cross its path, given
+   their velocities or told they stand still: targets reached without a collision, collisions split as in 3.
+5. A moving goal: the TCP traces a circle (radius 0.1 m, period 4 s) as a ``Goal`` with its velocity and acceleration;
    tracking error after the first period, with the reaching fabric's attractor and with a stiffer one for
    trajectory following (near weight m_hi = 10, gain k = 10).
-5. The guarantee harness on every env scene (``SCENES``) of PandaReach-v0 and Reach-v0.
+6. The guarantee harness on every env scene (``SCENES``) of PandaReach-v0 and Reach-v0.
 
     python -m bench.bench_scenes [--cases 1000] [--batch 1024] [--no-compile] [--sections cost activation ...]
 """
@@ -168,8 +170,29 @@ def cannot_escape(opening: Tensor, closing: Tensor, near: Tensor, limit: float, 
     return near.any(-1) & (best < 0)
 
 
+def cannot_avoid(panda, q: Tensor, centers: Tensor, velocities: Tensor, r: Tensor, limit: float) -> Tensor:
+    """(R,) bool: the arm at q (R, 7), struck by the nearest of balls (R, K, 3) moving at ``velocities`` (R, K, 3) with
+    radii r (R, K), could not have got away: it touches the base, a joint is within 0.05 rad of its limit, or no joint
+    velocity within ``limit`` opens every link sphere's gap within ``NEAR`` of the ball (``cannot_escape``)."""
+    points_map, radii = panda.collision_points(), panda.sphere_radii
+    movable, R = points_map.frames > 0, q.shape[0]
+    y = points_map(q).view(R, -1, 3)
+    gaps = (y[:, None] - centers[:, :, None]).norm(dim=-1) - radii - r[..., None]  # (R, K, S)
+    k = torch.where(movable, gaps, math.inf).amin(-1).argmin(-1)  # the ball nearest the links
+    rows = torch.arange(R)
+    c, v, gap = centers[rows, k], velocities[rows, k], gaps[rows, k]
+    near = movable & (gap < NEAR)  # (R, S): the link spheres the ball touches
+    n = torch.nn.functional.normalize(y - c[:, None], dim=-1)  # (R, S, 3) from the ball
+    J = linearize(points_map, q, torch.zeros_like(q)).J.dense().view(R, -1, 3, 7)
+    opening = torch.einsum("rsk,rskj->rjs", n, J)  # (R, 7, S): d gap_s / d qd
+    closing = (n * v[:, None]).sum(-1)  # (R, S): the ball's speed toward each sphere
+    margin = torch.minimum(q - panda.lower, panda.upper - q).amin(-1)
+    base = (gaps[:, :, ~movable] <= 0).flatten(1).any(-1)
+    return base | (margin < 0.05) | cannot_escape(opening, closing, near, limit)
+
+
 def approaching(panda, fabric, B: int, speed: float, given: bool, seed: int, steps: int = 60):
-    """Section 2's cases for one speed: (penetrated or overrun (B,), unavoidable (B,), min clearance of the rest)."""
+    """Section 3's cases for one speed: (penetrated or overrun (B,), unavoidable (B,), min clearance of the rest)."""
     D = torch.float64
     g = torch.Generator().manual_seed(seed)
     points_map, radii = panda.collision_points(), panda.sphere_radii
@@ -204,16 +227,9 @@ def approaching(panda, fabric, B: int, speed: float, given: bool, seed: int, ste
         y = points_map(q).view(B, -1, 3)
         gap = torch.where(movable, (y - c[:, None]).norm(dim=-1) - radii - r[:, None], math.inf)  # (B, S)
         new = alive & ((gap.amin(-1) <= 0) | (report.overrun if report.overrun is not None else False))
-        if bool(new.any()):  # why: could the body near the ball get away as fast as it comes?
+        if bool(new.any()):
             idx = torch.nonzero(new).flatten()
-            near = gap[idx] < NEAR  # (R, S): the link spheres the ball touches
-            n = torch.nn.functional.normalize(y[idx] - c[idx, None], dim=-1)  # (R, S, 3) from the ball
-            J = linearize(points_map, q[idx], torch.zeros_like(q[idx])).J.dense().view(len(idx), -1, 3, 7)
-            opening = torch.einsum("rsk,rskj->rjs", n, J)  # (R, 7, S): d gap_s / d qd
-            closing = (n * moving[idx, None]).sum(-1)  # (R, S): the ball's speed toward each sphere
-            margin = torch.minimum(q[idx] - panda.lower, panda.upper - q[idx]).amin(-1)
-            base = ((y[idx] - c[idx, None]).norm(dim=-1) - radii - r[idx, None] <= 0)[:, ~movable].any(-1)
-            unavoidable[idx] = base | (margin < 0.05) | cannot_escape(opening, closing, near, limit)
+            unavoidable[idx] = cannot_avoid(panda, q[idx], c[idx, None], moving[idx, None], r[idx, None], limit)
         nearest = torch.minimum(nearest, torch.where(alive & ~new, gap.amin(-1), math.inf))
         hit |= new
     return hit, unavoidable, nearest
@@ -235,6 +251,61 @@ def moving_obstacles(cases: int) -> None:
             cells = [f"{speed} m/s", told, cases, int((hit & ~unavoidable).sum()), int((hit & unavoidable).sum())]
             print("| " + " | ".join(map(str, [*cells, closest, f"{time.perf_counter() - start:.0f}"])) + " |",
                   flush=True)
+
+
+def crossing(cases: int = 256, seconds: float = 8.0) -> None:
+    """A reaching task with 2-4 crossing balls (r 5-8 cm, 0.1-0.5 m/s on straight lines, each crossing the straight
+    TCP path from the ready pose to a random reachable target at 0.5-3 s; balls on the start pose masked), given the
+    balls' velocities or told they stand still: targets reached within 1 cm at ``seconds`` without a collision, and the
+    collisions (link spheres entered, or overrun) split as in section 3."""
+    panda, D = load_panda(), torch.float64
+    fabric = reaching_fabric(panda).to(D)
+    points_map, radii = panda.collision_points(), panda.sphere_radii
+    movable, limit = points_map.frames > 0, float(fabric.speed.speed)
+    g = torch.Generator().manual_seed(5)
+    B, K = cases, 4
+    target_q = (panda.ready + 0.5 * (2 * torch.rand(B, 7, generator=g, dtype=D) - 1)).clamp(panda.lower + 0.2,
+                                                                                           panda.upper - 0.2)
+    goal = panda.end_effector()(target_q).view(B, 3)
+    q0 = panda.ready[None].expand(B, 7).clone()
+    start = panda.end_effector()(q0).view(B, 3)
+    on_path = start[:, None] + (0.2 + 0.6 * torch.rand(B, K, 1, generator=g, dtype=D)) * (goal - start)[:, None]
+    when = 0.5 + 2.5 * torch.rand(B, K, 1, generator=g, dtype=D)
+    v = torch.nn.functional.normalize(torch.randn(B, K, 3, generator=g, dtype=D), dim=-1) * (
+        0.1 + 0.4 * torch.rand(B, K, 1, generator=g, dtype=D))
+    c0, r = on_path - v * when, 0.05 + 0.03 * torch.rand(B, K, generator=g, dtype=D)
+    count = torch.randint(2, K + 1, (B, 1), generator=g)
+    y0 = points_map(q0).view(B, -1, 3)
+    clear = ((y0[:, None] - c0[:, :, None]).norm(dim=-1) - radii - r[..., None]).amin(-1)  # (B, K)
+    used = (torch.arange(K) < count) & (clear > 0.05)
+    far = torch.where(used[..., None], 0.0, 1e3)  # unused slots sit far away for the measurements
+    print(f"\n| crossing balls ({seconds:.0f} s, {B} cases) | the fabric is | balls per case | reached within 1 cm, "
+          "no collision | collisions: avoidable | unavoidable | time (s) |")
+    print("|---|---|---:|---:|---:|---:|---:|")
+    for given in (True, False):
+        begin = time.perf_counter()
+        q, qd, first = q0.clone(), torch.zeros_like(q0), None
+        hit, unavoidable = torch.zeros(B, dtype=torch.bool), torch.zeros(B, dtype=torch.bool)
+        for i in range(int(round(seconds / SAFE_DT))):
+            t, alive = i * SAFE_DT, ~hit
+            balls = Spheres(c0 + v * t, r, used & alive[:, None], v if given else None)
+            with unchecked():
+                q, qd, first, report = safe_step(fabric, q, qd, SAFE_DT, "semi_implicit", Safety(),
+                                                 first if given else None, goal=goal, obstacles=balls)
+            c = c0 + v * (t + SAFE_DT) + far
+            y = points_map(q).view(B, -1, 3)
+            gap = ((y[:, None] - c[:, :, None]).norm(dim=-1) - radii - r[..., None])[:, :, movable]
+            new = alive & ((gap.flatten(1).amin(-1) <= 0) | (report.overrun if report.overrun is not None else False))
+            if bool(new.any()):
+                idx = torch.nonzero(new).flatten()
+                unavoidable[idx] = cannot_avoid(panda, q[idx], c[idx], v[idx], r[idx], limit)
+            hit |= new
+        error = (panda.end_effector()(q).view(B, 3) - goal).norm(dim=-1)
+        told = "given the velocities" if given else "told they stand still"
+        cells = ["Panda, reaching_fabric", told, f"{float(used.sum(-1).double().mean()):.1f}",
+                 f"{int(((error < 0.01) & ~hit).sum())} / {B}", int((hit & ~unavoidable).sum()),
+                 int((hit & unavoidable).sum()), f"{time.perf_counter() - begin:.0f}"]
+        print("| " + " | ".join(map(str, cells)) + " |", flush=True)
 
 
 TRACKING = ReachingFabric(attractor_near_weight=10.0, attractor_gain=10.0)  # a stiffer attractor for following
@@ -314,7 +385,7 @@ def harness_scenes(envs: int = 256, steps: int = 400, only: str = "") -> None:
             print("| " + " | ".join(map(str, cells)) + " |", flush=True)
 
 
-SECTIONS = ["cost", "activation", "moving", "goal", "harness"]
+SECTIONS = ["cost", "activation", "moving", "crossing", "goal", "harness"]
 
 
 def main() -> None:
@@ -330,6 +401,7 @@ def main() -> None:
         "cost": lambda: cost(args.batch, not args.no_compile),
         "activation": activation_choice,
         "moving": lambda: moving_obstacles(args.cases),
+        "crossing": crossing,
         "goal": moving_goal,
         "harness": lambda: harness_scenes(only=args.scenes),
     }
