@@ -170,24 +170,24 @@ def cannot_escape(opening: Tensor, closing: Tensor, near: Tensor, limit: float, 
     return near.any(-1) & (best < 0)
 
 
-def cannot_avoid(panda, q: Tensor, centers: Tensor, velocities: Tensor, r: Tensor, limit: float) -> Tensor:
-    """(R,) bool: the arm at q (R, 7), struck by the nearest of balls (R, K, 3) moving at ``velocities`` (R, K, 3) with
-    radii r (R, K), could not have got away: it touches the base, a joint is within 0.05 rad of its limit, or no joint
-    velocity within ``limit`` opens every link sphere's gap within ``NEAR`` of the ball (``cannot_escape``)."""
+def cannot_avoid(panda, q: Tensor, balls: Spheres, limit: float) -> Tensor:
+    """(R,) bool: the arm at q (R, 7), struck by the nearest of ``balls`` (R rows, with their true velocities), could
+    not have got away: it touches the base, a joint is within 0.05 rad of its limit, or no joint velocity within
+    ``limit`` opens every link sphere's gap within ``NEAR`` of the ball (``cannot_escape``)."""
     points_map, radii = panda.collision_points(), panda.sphere_radii
     movable, R = points_map.frames > 0, q.shape[0]
     y = points_map(q).view(R, -1, 3)
-    gaps = (y[:, None] - centers[:, :, None]).norm(dim=-1) - radii - r[..., None]  # (R, K, S)
-    k = torch.where(movable, gaps, math.inf).amin(-1).argmin(-1)  # the ball nearest the links
+    gaps = balls.signed_distance(y, radii)  # (R, S, K)
     rows = torch.arange(R)
-    c, v, gap = centers[rows, k], velocities[rows, k], gaps[rows, k]
+    k = torch.where(movable[:, None], gaps, math.inf).amin(1).argmin(-1)  # the ball nearest the links
+    c, v, gap = balls.centers[rows, k], balls.velocities[rows, k], gaps[rows, :, k]
     near = movable & (gap < NEAR)  # (R, S): the link spheres the ball touches
     n = torch.nn.functional.normalize(y - c[:, None], dim=-1)  # (R, S, 3) from the ball
     J = linearize(points_map, q, torch.zeros_like(q)).J.dense().view(R, -1, 3, 7)
     opening = torch.einsum("rsk,rskj->rjs", n, J)  # (R, 7, S): d gap_s / d qd
     closing = (n * v[:, None]).sum(-1)  # (R, S): the ball's speed toward each sphere
     margin = torch.minimum(q - panda.lower, panda.upper - q).amin(-1)
-    base = (gaps[:, :, ~movable] <= 0).flatten(1).any(-1)
+    base = (gaps[:, ~movable] <= 0).flatten(1).any(-1)
     return base | (margin < 0.05) | cannot_escape(opening, closing, near, limit)
 
 
@@ -223,13 +223,12 @@ def approaching(panda, fabric, B: int, speed: float, given: bool, seed: int, ste
         with unchecked():
             q, qd, first, report = safe_step(fabric, q, qd, SAFE_DT, "semi_implicit", Safety(),
                                              first if given else None, goal=goal, obstacles=obstacles)
-        c = position(t + SAFE_DT)
-        y = points_map(q).view(B, -1, 3)
-        gap = torch.where(movable, (y - c[:, None]).norm(dim=-1) - radii - r[:, None], math.inf)  # (B, S)
+        truth = Spheres(position(t + SAFE_DT)[:, None], r[:, None], velocities=moving[:, None])  # as it moves
+        gap = torch.where(movable, truth.signed_distance(points_map(q).view(B, -1, 3), radii)[..., 0], math.inf)
         new = alive & ((gap.amin(-1) <= 0) | (report.overrun if report.overrun is not None else False))
         if bool(new.any()):
             idx = torch.nonzero(new).flatten()
-            unavoidable[idx] = cannot_avoid(panda, q[idx], c[idx, None], moving[idx, None], r[idx, None], limit)
+            unavoidable[idx] = cannot_avoid(panda, q[idx], tf.tree.take(truth, idx, B), limit)
         nearest = torch.minimum(nearest, torch.where(alive & ~new, gap.amin(-1), math.inf))
         hit |= new
     return hit, unavoidable, nearest
@@ -275,10 +274,8 @@ def crossing(cases: int = 256, seconds: float = 8.0) -> None:
         0.1 + 0.4 * torch.rand(B, K, 1, generator=g, dtype=D))
     c0, r = on_path - v * when, 0.05 + 0.03 * torch.rand(B, K, generator=g, dtype=D)
     count = torch.randint(2, K + 1, (B, 1), generator=g)
-    y0 = points_map(q0).view(B, -1, 3)
-    clear = ((y0[:, None] - c0[:, :, None]).norm(dim=-1) - radii - r[..., None]).amin(-1)  # (B, K)
+    clear = Spheres(c0, r).signed_distance(points_map(q0).view(B, -1, 3), radii).amin(1)  # (B, K) at the start
     used = (torch.arange(K) < count) & (clear > 0.05)
-    far = torch.where(used[..., None], 0.0, 1e3)  # unused slots sit far away for the measurements
     print(f"\n| crossing balls ({seconds:.0f} s, {B} cases) | the fabric is | balls per case | reached within 1 cm, "
           "no collision | collisions: avoidable | unavoidable | time (s) |")
     print("|---|---|---:|---:|---:|---:|---:|")
@@ -292,13 +289,12 @@ def crossing(cases: int = 256, seconds: float = 8.0) -> None:
             with unchecked():
                 q, qd, first, report = safe_step(fabric, q, qd, SAFE_DT, "semi_implicit", Safety(),
                                                  first if given else None, goal=goal, obstacles=balls)
-            c = c0 + v * (t + SAFE_DT) + far
-            y = points_map(q).view(B, -1, 3)
-            gap = ((y[:, None] - c[:, :, None]).norm(dim=-1) - radii - r[..., None])[:, :, movable]
+            truth = Spheres(c0 + v * (t + SAFE_DT), r, used, v)  # the balls as they move
+            gap = truth.signed_distance(points_map(q).view(B, -1, 3), radii)[:, movable]  # (B, S', K)
             new = alive & ((gap.flatten(1).amin(-1) <= 0) | (report.overrun if report.overrun is not None else False))
             if bool(new.any()):
                 idx = torch.nonzero(new).flatten()
-                unavoidable[idx] = cannot_avoid(panda, q[idx], c[idx], v[idx], r[idx], limit)
+                unavoidable[idx] = cannot_avoid(panda, q[idx], tf.tree.take(truth, idx, B), limit)
             hit |= new
         error = (panda.end_effector()(q).view(B, 3) - goal).norm(dim=-1)
         told = "given the velocities" if given else "told they stand still"

@@ -238,8 +238,8 @@ def propose(
 def _limit(q: Tensor, qd: Tensor, q1: Tensor, qd1: Tensor, cap: float) -> tuple[Tensor, Tensor]:
     """The proposal (q1, qd1) from (q, qd) scaled back, displacement and velocity by one factor per row, so that
     |qd1| <= max(|qd|, cap) (a non-finite proposal is left to the finiteness test)."""
-    most = torch.clamp(_norm(qd), min=cap)
-    scale = torch.where(_norm(qd1) > most, most / _norm(qd1), torch.ones_like(most))[:, None]
+    most, speed = torch.clamp(_norm(qd), min=cap), _norm(qd1)
+    scale = torch.where(speed > most, most / speed, torch.ones_like(most))[:, None]
     return q + scale * (q1 - q), scale * qd1
 
 
