@@ -214,7 +214,10 @@ IIWA_URDF = """<?xml version="1.0"?>
 def test_a_seven_dof_urdf_arm_never_leaves_its_limits_at_dt_005(method):
     """The issue's KUKA-class case (it raised "q is outside the limits" 11 s into a rollout at dt 0.03-0.05): library
     components only, goals out of reach, starts within 1e-3 rad of a limit, 12 s at dt 0.05: inside, finite.
-    (Plain fixed steps of the same fabric: 6 of the 8 rows leave the limits or diverge, with every integrator.)"""
+    (Plain fixed steps of the same fabric: 6 of the 8 rows leave the limits or diverge, with every integrator.)
+    Explicit Euler's rows stall where they start (measured: every step of every row makes its 256 proposals and is
+    braked to rest, moving 2e-6 rad: Euler gains energy ~ (h w)^2 per step on the stiff barrier mode, so the energy
+    test takes only tiny steps), so it runs 2 s: the 12 s took 324 s of CI and showed nothing more."""
     robot = chain_from_urdf(IIWA_URDF, end_link="tool")
     tcp = Robot(robot, "tool").end_effector()
     goal_map = GoalOffset() @ tcp
@@ -226,7 +229,8 @@ def test_a_seven_dof_urdf_arm_never_leaves_its_limits_at_dt_005(method):
     q = (2 * torch.rand(B, 7, generator=g, dtype=D) - 1) * robot.upper * 0.8
     q[:, 3] = robot.upper[3] - 1e-3  # the elbow at its limit
     goal = 2.0 * torch.nn.functional.normalize(torch.randn(B, 3, generator=g, dtype=D), dim=-1)  # 2 m: out of reach
-    qs, qds = tf.rollout(fabric, q, torch.zeros_like(q), 0.05, 240, method, goal=goal)
+    steps = 40 if method == "euler" else 240
+    qs, qds = tf.rollout(fabric, q, torch.zeros_like(q), 0.05, steps, method, goal=goal)
     assert bool(torch.isfinite(qs).all() and torch.isfinite(qds).all())
     assert bool(((qs > robot.lower) & (qs < robot.upper)).all())
 
