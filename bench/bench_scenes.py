@@ -358,14 +358,18 @@ def harness_scenes(envs: int = 256, steps: int = 400, only: str = "") -> None:
     cover the links, against the exact shapes; with a point cloud the fabric sees only the table and the points, and
     the violations of surfaces the camera does not see are counted apart (``RobotReachTask.unseen_contacts``): a 16th
     of the steps, its env step costs about 7-30 times more), struck steps
-    (moving spheres it could not escape), fabric raises, the smallest clearance and the largest joint speed."""
+    (moving spheres it could not escape), fabric raises, the smallest clearance and the largest joint speed; and
+    the true body (``envs.surfaces.LinkSurfaces``: the Panda's real collision meshes, the UR5-like arm's collision
+    shapes, as surface samples against the exact shapes at every step's end): its violations (not struck) and its
+    smallest clearance."""
     from torchfabrics.envs import PandaReachVectorEnv, ReachVectorEnv
     from torchfabrics.envs.harness import stress
     from torchfabrics.envs.policies import mixed
+    from torchfabrics.envs.surfaces import LinkSurfaces
 
     print("\n| env | scene | env steps | violations (of unseen surfaces) / raises | struck | min clearance (mm) "
-          "| max joint speed (rad/s) | time (s) |")
-    print("|---|---|---:|---:|---:|---:|---:|---:|")
+          "| true body: violations, min clearance (mm) | max joint speed (rad/s) | time (s) |")
+    print("|---|---|---:|---:|---:|---:|---:|---:|---:|")
     for name, env_class in (("PandaReach-v0", PandaReachVectorEnv), ("Reach-v0 (UR5-like)", ReachVectorEnv)):
         for scene, options in SCENES.items():
             if only not in scene:
@@ -374,10 +378,11 @@ def harness_scenes(envs: int = 256, steps: int = 400, only: str = "") -> None:
             n, t = (envs // 4, steps // 4) if "point_cloud" in options else (envs, steps)  # a cloud costs ~20x
             env = env_class(num_envs=n, **options)
             unseen = env.task.unseen_contacts if "point_cloud" in options else None  # what the camera does not see
-            r = stress(env, mixed(n, seed=1), t, seed=3, unseen=unseen)
+            r = stress(env, mixed(n, seed=1), t, seed=3, unseen=unseen, surfaces=LinkSurfaces.of(env.task))
             violations = f"{r.violations}" if unseen is None else f"{r.violations} ({r.unseen})"
+            true = f"{r.surface_violations}, {1e3 * r.min_surface_clearance:.1f}"
             cells = [name, scene, f"{r.steps:,}", f"{violations} / {r.raises}", r.struck,
-                     f"{1e3 * r.min_clearance:.1f}", f"{r.max_speed:.1f}", f"{time.perf_counter() - start:.0f}"]
+                     f"{1e3 * r.min_clearance:.1f}", true, f"{r.max_speed:.1f}", f"{time.perf_counter() - start:.0f}"]
             print("| " + " | ".join(map(str, cells)) + " |", flush=True)
 
 

@@ -9,6 +9,8 @@ import torch
 
 from .base import FabricVectorEnv
 from .episodes import first_episodes
+from .scene import advance
+from .state import Scene
 
 
 @dataclass
@@ -33,16 +35,20 @@ class StressResult:
     rejected: int = 0  # proposals the safe step rejected (each cost a fabric evaluation, as an accepted one)
     stalled: int = 0  # env steps in which a row was braked to rest (the safe step could not advance it)
     unseen: int = 0  # violating steps that ``stress``'s ``unseen`` said touched only what the fabric was not shown
+    surface_violations: int = 0  # steps (not struck) whose ``surfaces`` clearance (the true body's) was <= 0
+    min_surface_clearance: float = float("inf")  # the smallest ``surfaces`` clearance seen (m)
 
 
-def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0, unseen=None) -> StressResult:
+def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0, unseen=None, surfaces=None) -> StressResult:
     """Run ``steps`` vector steps of ``policy(task, state) -> actions`` on ``env`` (autoreset on).
 
     A ``ValueError`` from the fabric's barrier maps (a substep left the limits or entered an obstacle) is a
     violation: it is counted in ``raises`` and every sub-env is reset with a fresh seed. ``unseen(scene, q)``
     (optional; e.g. ``RobotReachTask.unseen_contacts``), called with the scene before a step and the configurations
     (B, n) it reached, gives (B,) bool: which collisions touched only what the fabric was not shown (a surface no
-    camera saw); they are counted in ``violations`` and ``unseen`` too.
+    camera saw); they are counted in ``violations`` and ``unseen`` too. ``surfaces`` (optional; an
+    ``envs.surfaces.LinkSurfaces`` of the env's robot) measures the true body at every step's end: the link surfaces
+    against the exact shapes, where the obstacles were then.
     """
     result = StressResult()
     env.reset(seed=seed)
@@ -61,6 +67,15 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0, unseen=None)
             q = torch.as_tensor(info["q"], dtype=before.q.dtype, device=before.q.device)
             result.unseen += int((unseen(before.scene, q).cpu().numpy() & info["collision"]).sum())
         result.struck += int(info["struck"].sum())
+        if surfaces is not None:
+            q = torch.as_tensor(info["q"], dtype=before.q.dtype, device=before.q.device)
+            sets = before.scene.obstacles
+            for _ in range(env.task.config.substeps):
+                sets = advance(sets, env.task.config.dt)
+            true = surfaces.clearance(env.task, env.task.sets(Scene(before.scene.goal, sets), "measured"), q)
+            hit = (true <= 0).cpu().numpy() & ~info["struck"]
+            result.surface_violations += int(hit.sum())
+            result.min_surface_clearance = min(result.min_surface_clearance, float(true.min()))
         result.min_clearance = min(result.min_clearance, float(info["min_clearance"].min()))
         result.min_limit_margin = min(result.min_limit_margin, float(info["limit_margin"].min()))
         result.max_speed = max(result.max_speed, float(np.abs(info["qd"]).max()))

@@ -4,6 +4,7 @@ optionally a table, a shelf, moving spheres and a depth camera's point cloud."""
 from __future__ import annotations
 
 from dataclasses import dataclass
+from importlib.resources import files
 
 import torch
 from torch import Tensor
@@ -11,6 +12,7 @@ from torch import Tensor
 from torchfabrics import checks
 from torchfabrics.components import Spheres
 from torchfabrics.robots import Robot, load_panda
+from torchfabrics.robots.spheres import load_samples
 
 from .base import FabricEnv, FabricVectorEnv
 from .rng import Draws
@@ -83,6 +85,11 @@ class PandaReachTask(RobotReachTask):
 
     def load_robot(self) -> Robot:
         return load_panda()
+
+    def surface_samples(self) -> dict[str, Tensor]:
+        """The shipped samples of the Panda's real collision meshes (``robots/assets/panda_surface.npz``)."""
+        data = load_samples(files("torchfabrics.robots") / "assets" / "panda_surface.npz")
+        return {link: points for link, (points, _) in data.items()}
 
     def workspace(self, robot: Robot) -> tuple[Tensor, Tensor, float]:
         c = self.config

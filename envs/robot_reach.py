@@ -27,6 +27,7 @@ from torchfabrics.fabric import Fabric
 from torchfabrics.maps import Identity, TaskMap
 from torchfabrics.presets import ReachingFabric, reaching_fabric
 from torchfabrics.robots import Robot
+from torchfabrics.robots.collision import surface_samples
 
 from .config import TaskConfig, preset_config
 from .core import Body, FabricTask
@@ -50,6 +51,7 @@ TABLE_GAP = 0.03  # U: the default table top lies this far below the lowest sphe
 CAPTURE_ITERATIONS = 32  # sphere-tracing steps per ray (measured: 99.4 % of the rays agree with 256 steps)
 CAPTURE_TOLERANCE = 1e-3  # m: a ray ending this near a surface hit it
 MOVING_CANDIDATES = 4  # positions drawn per moving sphere (the first clear of the start and the goal is taken)
+SURFACE_SAMPLES, SURFACE_SPACING = 3000, 0.005  # per link, and at least one per 5 mm x 5 mm (the true body)
 
 
 @dataclass(frozen=True)
@@ -479,6 +481,12 @@ class RobotReachTask(FabricTask):
         from the base (m), the speed of a turn of the whole arm about the base at that rate (a point near the base
         cannot get away from anything)."""
         return self.config.speed * torch.linalg.vector_norm(points, dim=-1)
+
+    def surface_samples(self) -> dict[str, Tensor]:
+        """The true body for ``envs.surfaces.LinkSurfaces``: link name -> samples (P, 3) of its surface in its frame
+        (m): the robot's own link geometry (``robots.collision.surface_samples``, at least one per 5 mm x 5 mm)."""
+        samples = surface_samples(self.robot, SURFACE_SAMPLES, spacing=SURFACE_SPACING)
+        return {link: torch.as_tensor(points) for link, (points, _) in samples.items()}
 
     def kinematics(self, q: Tensor) -> tuple[Tensor, Tensor]:
         """The link-sphere centers (B, S, 3) and the TCP (B, 3) from one forward kinematics."""
