@@ -15,6 +15,7 @@ about their spacing (5 mm); the spheres' clearance, which the envs measure, stil
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import torch
@@ -32,7 +33,8 @@ class LinkSurfaces:
     """Surface samples of a robot's links, grouped by the link sphere that holds them best: group g has samples
     ``points[g]`` (P_g, 3) in joint frame ``frames[g]`` (0: the base, which no joint moves: left out against static
     sets, as the fabric's base spheres are), its sphere ``spheres[g]`` and ``excess[g]`` (m): the largest distance of
-    a sample outside that sphere (negative: every sample is inside by at least that much)."""
+    a sample outside that sphere (negative: every sample is inside by at least that much). A link no sphere is on
+    is one group with sphere -1: nothing bounds it, so it is evaluated every time."""
 
     frames: tuple[int, ...]
     points: tuple[Tensor, ...]
@@ -47,12 +49,15 @@ class LinkSurfaces:
         frames, points, owners, excess = [], [], [], []
         for link, samples in task.surface_samples().items():
             index = torch.tensor([i for i, name in enumerate(spheres.links) if name == link], dtype=torch.int64)
-            if not len(index):
-                raise ValueError(f"link {link!r} has surface samples but no collision spheres")
             frame, T = chain.locate(link)
-            samples = torch.as_tensor(samples, dtype=task.dtype)
+            samples, T = torch.as_tensor(samples, dtype=task.dtype), T.to(task.dtype)
+            if not len(index):  # no sphere holds this link's samples: all of them are evaluated every time
+                frames.append(frame)
+                points.append((samples @ T[:3, :3].T + T[:3, 3]).to(task.device))
+                owners.append(-1)
+                excess.append(math.inf)
+                continue
             outside, owner = (torch.cdist(samples, centers[index]) - radii[index]).min(-1)  # (P,) in the link frame
-            T = T.to(task.dtype)
             samples = samples @ T[:3, :3].T + T[:3, 3]  # in the joint frame
             for k in torch.unique(owner).tolist():
                 mine = owner == k
@@ -66,15 +71,21 @@ class LinkSurfaces:
         """The smallest signed distance (B,) (m) of the surface samples at q (B, n) to the obstacle ``sets`` (their
         exact shapes): exact (to the samples) where it is below ``near``, a lower bound of at least ``near``
         elsewhere; ``every=True`` evaluates every sample (the reference the pruning is tested against)."""
-        points, excess = task.body_points(q), torch.tensor(self.excess, dtype=q.dtype, device=q.device)
+        points, kw = task.body_points(q), {"dtype": q.dtype, "device": q.device}
+        owner = torch.tensor(self.spheres, device=q.device)
+        excess, base = torch.tensor(self.excess, **kw), torch.tensor(self.frames, device=q.device) == 0
         out, frames = torch.full_like(q[:, 0], torch.inf), None
         for s in sets:  # one set at a time: a table near every row need not drag the shelf's boxes along
             against = (s,)
             sphere = smallest_per_point(gaps(against, points, task.sphere_radii, task.fixed_points()))  # (B, S)
-            bound = sphere[:, list(self.spheres)] - excess  # (B, G): no sample of group g is nearer
+            bound = torch.where(owner >= 0, sphere[:, owner.clamp(min=0)] - excess, -torch.inf)  # (B, G): no sample
+            if not s.moving:  # of group g is nearer; the base stands in the static sets it cannot leave
+                bound = torch.where(base, torch.inf, bound)
+            empty = ~s.active.any(-1, keepdim=True)  # (B, 1): rows without an obstacle in this set
+            bound = torch.where(empty, torch.inf, bound)
             if not every:
                 out = torch.minimum(out, bound.clamp(min=near).amin(-1))
-            pairs = torch.isfinite(bound) if every else bound < near  # (B, G): evaluated sample by sample
+            pairs = (bound < torch.inf) if every else bound < near  # (B, G): evaluated sample by sample
             for g in torch.nonzero(pairs.any(0)).flatten().tolist():
                 rows = torch.nonzero(pairs[:, g]).flatten()
                 frames = task.robot.chain.frames(q) if frames is None else frames  # (B, n + 1, 4, 4)

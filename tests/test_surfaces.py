@@ -3,6 +3,7 @@ exact obstacle shapes, evaluated only where the link spheres' bound says they ma
 every sample there, and the harness measures it."""
 
 import dataclasses
+import math
 
 import pytest
 import torch
@@ -11,6 +12,7 @@ from torchfabrics.envs import PandaReachTask, ReachTask, ReachVectorEnv
 from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import mixed
 from torchfabrics.envs.rng import episode_key
+from torchfabrics.envs.scene import gaps, smallest
 from torchfabrics.envs.surfaces import NEAR, LinkSurfaces
 
 torch.set_num_threads(1)
@@ -40,6 +42,12 @@ def test_the_pruned_clearance_equals_every_sample_where_it_is_near(name):
     surfaces = LinkSurfaces.of(task)
     q, sets, scene = states(task)
     pruned, every = surfaces.clearance(task, sets, q), surfaces.clearance(task, sets, q, every=True)
+    samples = task.surface_samples()  # every sample moved by the robot's own point map, base left out (static sets)
+    names = [link for link, points in samples.items() for _ in range(len(points))]
+    world = task.robot.points(names, torch.cat(list(samples.values()))).to(torch.float64)(q).view(len(q), -1, 3)
+    base = torch.tensor([task.robot.chain.locate(name)[0] == 0 for name in names])
+    brute = smallest(gaps(sets, world, None, base))
+    torch.testing.assert_close(every, brute, rtol=0, atol=1e-12)
     near = every < NEAR
     assert 0 < int(near.sum()) < len(q)
     torch.testing.assert_close(pruned[near], every[near], rtol=0, atol=0)
@@ -65,6 +73,25 @@ def test_samples_outside_their_sphere_are_still_found():
     assert bool(near.any())
     torch.testing.assert_close(pruned[near], every[near], rtol=0, atol=0)
     assert bool((every < surfaces.clearance(task, sets, q, every=True)).any())
+
+
+def test_a_link_without_spheres_is_evaluated_every_time():
+    """A group whose sphere is taken away (sphere -1: nothing bounds it) is evaluated in every row that has an
+    obstacle: the pruned clearance still equals every sample's below ``NEAR``, and an empty scene gives +inf."""
+    task = PandaReachTask(dtype=torch.float64, table="box", shelf=True)
+    surfaces = LinkSurfaces.of(task)
+    g = max(range(len(surfaces.points)), key=lambda g: len(surfaces.points[g]))
+    owners, excess = list(surfaces.spheres), list(surfaces.excess)
+    owners[g], excess[g] = -1, math.inf
+    unbounded = dataclasses.replace(surfaces, spheres=tuple(owners), excess=tuple(excess))
+    q, sets, _ = states(task, seed=2)
+    pruned, every = unbounded.clearance(task, sets, q), unbounded.clearance(task, sets, q, every=True)
+    near = every < NEAR
+    assert bool(near.any())
+    torch.testing.assert_close(pruned[near], every[near], rtol=0, atol=0)
+    torch.testing.assert_close(every, surfaces.clearance(task, sets, q, every=True), rtol=0, atol=0)
+    empty = tuple(dataclasses.replace(s, mask=torch.zeros_like(s.active)) for s in sets)
+    assert bool(torch.isinf(unbounded.clearance(task, empty, q)).all())
 
 
 def test_the_harness_measures_the_true_body_of_a_shelf_scene():
