@@ -15,7 +15,7 @@ GOAL = torch.tensor(fig3.GOAL, dtype=D)
 
 @pytest.fixture(scope="module")
 def results():
-    return fig3.compute()  # 10 rollouts of 1600 RK4 steps
+    return fig3.compute(dt=0.02)  # 10 rollouts of 800 RK4 steps: twice the figure's dt, half its CI time
 
 
 def test_baseline_nominal_paths_are_straight_lines_at_constant_speed():
@@ -40,8 +40,8 @@ def test_every_optimized_row_reaches_the_goal_and_comes_to_rest(results):
     for name in fig3.ROWS:
         qs, qds = results[name]["optimized"]
         distance, speed = (qs[:, -1] - GOAL).norm(dim=-1), qds[:, -1].norm(dim=-1)
-        assert float(distance.max()) < 1e-4, name  # measured <= 7.8e-6 (vortices), 2e-9 (no vortices)
-        assert float(speed.max()) < 1e-3, name  # measured <= 9.4e-5
+        assert float(distance.max()) < 1e-4, name  # measured <= 7.3e-6 (vortices), 0 (no vortices)
+        assert float(speed.max()) < 1e-3, name  # measured <= 9.3e-5
 
 
 @pytest.mark.slow
@@ -51,10 +51,10 @@ def test_no_particle_crosses_a_limit_or_enters_the_obstacle(results):
         for column in ("nominal", "optimized"):
             qs = results[name][column][0]  # (B, T + 1, 2), every RK4 step
             if i >= 1:  # limits from row 2 on
-                assert float((fig3.LIMIT - qs.abs()).min()) > 0.02, (name, column)  # measured >= 0.055
+                assert float((fig3.LIMIT - qs.abs()).min()) > 0.02, (name, column)  # measured >= 0.0547
             if i >= 2:  # the obstacle from row 3 on
                 clearance = (qs - center).norm(dim=-1) - radius
-                assert float(clearance.min()) > 0.02, (name, column)  # measured >= 0.098
+                assert float(clearance.min()) > 0.02, (name, column)  # measured >= 0.0977
 
 
 @pytest.mark.slow
