@@ -347,6 +347,10 @@ SCENES = {  # the env scene options the harness runs (PandaReach-v0 and Reach-v0
     "table (plane)": {"table": "plane"},
     "table (box) + shelf": {"table": "box", "shelf": True},
     "point cloud (1,024 points) of table + shelf": {"table": "box", "shelf": True, "point_cloud": 1024},
+    "point cloud (4 cameras around x 1,024 points) of table + shelf": {
+        "table": "box", "shelf": True, "point_cloud": 1024, "camera_target": (0.0, 0.0, 0.3),
+        "camera": ((-1.0, 0.0, 1.3), (1.0, 0.0, 1.3), (0.0, -1.0, 1.3), (0.0, 1.0, 1.3)),
+    },
     "3 moving spheres, up to 0.3 m/s": {"moving": 3, "moving_speed": 0.3},
     "3 moving spheres, up to 1.0 m/s": {"moving": 3, "moving_speed": 1.0},
 }

@@ -91,7 +91,9 @@ ACTION_MODES = ("target", "target_gain", "potential", "joint_target", "accelerat
 TARGET_MODES = ("target", "target_gain", "potential")  # the action offsets the attractor's target from the goal
 BASELINE_MODES = ("acceleration", "joint_pd", "ee_delta")  # no fabric: the action sets a control law qdd(q, qd)
 GAIN_RANGE = 4.0  # "target_gain", "potential": an action a in [-1, 1] scales a term by GAIN_RANGE ** a
-REDRAWS = 16  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
+REDRAWS = 128  # draws of a sampled start (a reset or autoreset) before the reset says the sampler leaves no free one
+# (a scene may reject most starts: 4 cameras around the shelf inflate grazing points so that 73 % of the UR5-like arm's
+# starts lie inside the cloud, and 16 draws let 1 in 150 autoresets raise)
 SENSED_MARGIN = 0.02  # m: a start keeps this from the sensed obstacles (nearer, the rest barriers throw the arm away)
 PINNED = 0.02  # rad: a joint-limit margin this small at a contact with a moving obstacle pins the robot (struck)
 FROZEN_MOTION = 1e-9  # rad or m: a stalled step that moved no joint further than this is frozen (the episode ends)

@@ -234,11 +234,11 @@ class PandaReachEnv(FabricEnv):
     | table | ``table="box"`` | 1 x 13: center (3), half extents / 1.0 m (3), first two body axes (6), active |
     | shelf | ``shelf=True`` | (``shelf_levels`` + 4) x 13 boxes (boards bottom to top, sides, back), lengths / 0.5 m |
     | moving | ``moving=M`` | M x 8: center (3), radius / ``moving_radius[1]``, velocity / ``moving_speed``, active |
-    | cloud | ``point_cloud=N`` | N x 5 (x 8 with moving spheres: + velocity): point (3), radius (0), active |
+    | cloud | ``point_cloud=N`` | C N x 5 (x 8 with moving spheres: + velocity): point (3), radius (0), active |
 
     With ``point_cloud`` the spheres, shelf and moving groups are the true scene only (measured, not observed, not
-    given to the fabric; the table stays exact): obs_dim = 23 + 5 N (8 N) + the table's. E.g. ``table="box",
-    shelf=True``: 63 + 13 + 78 = 154.
+    given to the fabric; the table stays exact; C cameras): obs_dim = 23 + 5 C N (8 C N) + the table's. E.g.
+    ``table="box", shelf=True``: 63 + 13 + 78 = 154.
 
     ## Rewards
 
@@ -263,10 +263,10 @@ class PandaReachEnv(FabricEnv):
     random direction, starting 0.15 m clear of the start's link spheres and of the goal, bouncing in the workspace
     box above the table: a velocity component that would carry a center out within the next step turns inward, so
     within a step each moves on the straight line the fabric predicts; obstacles pass through each other);
-    ``point_cloud`` (N rays of a depth camera at ``camera`` looking at ``camera_target``, traced to the true
-    surfaces, cropped to the workspace box, the table's points and the base filtered out, each point inflated so that
-    a link sphere kept off the points is kept off the seen surface between them; recomputed every step with moving
-    spheres; what the camera does not see, the fabric does not avoid).
+    ``point_cloud`` (N rays of each depth camera at ``camera`` (one position or C of them) looking at
+    ``camera_target``, traced to the true surfaces, cropped to the workspace box, the table's points and the base
+    filtered out, each point inflated so that a link sphere kept off the points is kept off the seen surface between
+    them; recomputed every step with moving spheres; what no camera sees, the fabric does not avoid).
 
     ## Episode End
 

@@ -6,10 +6,10 @@ its wall traps) and Reach-v0 (any URDF, scenes drawn around its ready pose).
 Scene options (``RobotReachConfig``; all off by default: today's scenes, lengths in the env's scene unit, m for the
 Panda and reaches R for Reach-v0): a ``table`` under the workspace (the robot's base stands on it: its base spheres
 are fixed, so neither the fabric nor the clearance counts them against static sets), a ``shelf`` of boxes whose
-compartments hold the goals, ``moving`` spheres crossing the workspace (bouncing off its box) and a depth camera's
-``point_cloud`` in place of the exact shapes (but the table's: the robot's work cell is known, the cloud holds what
-is on it). The slot groups, in observation order (``scene_layout``): spheres, table, shelf, moving, cloud (those
-present).
+compartments hold the goals, ``moving`` spheres crossing the workspace (bouncing off its box) and the
+``point_cloud`` of one or several depth cameras in place of the exact shapes (but the table's: the robot's work cell
+is known, the cloud holds what is on it). The slot groups, in observation order (``scene_layout``): spheres, table,
+shelf, moving, cloud (those present).
 """
 
 from __future__ import annotations
@@ -90,10 +90,10 @@ class RobotReachConfig(TaskConfig):
     moving_speed: float = 0.3  # U/s: the largest speed (each sphere's is uniform in [0, moving_speed])
     moving_radius: tuple[float, float] = (0.05, 0.1)  # U
     moving_clearance: float = 0.15  # U: a moving sphere starts this clear of the start's link spheres and the goal
-    point_cloud: int = 0  # > 0: the fabric and the agent see this many depth-camera points instead of the shapes
-    camera: tuple[float, float, float] = (-0.5, 0.0, 1.3)  # U: the depth camera's position (outside the obstacles)
-    camera_target: tuple[float, float, float] = (0.5, 0.0, 0.3)  # U: where it looks
-    camera_fov: float = 0.7  # rad: the half-angle of its cone of rays
+    point_cloud: int = 0  # > 0: the fabric and the agent see this many points per camera instead of the shapes
+    camera: tuple = (-0.5, 0.0, 1.3)  # U: the depth camera's position (x, y, z), or several ((x, y, z), ...)
+    camera_target: tuple[float, float, float] = (0.5, 0.0, 0.3)  # U: where every camera looks
+    camera_fov: float = 0.7  # rad: the half-angle of each camera's cone of rays
 
     def __post_init__(self) -> None:
         super().__post_init__()
@@ -129,12 +129,19 @@ class RobotReachConfig(TaskConfig):
             )
         checks.check_int(self.moving, "moving", 0)
         checks.check_int(self.point_cloud, "point_cloud", 0)
-        checks.check_numbers(self.camera, "camera", 3)
-        checks.check_numbers(self.camera_target, "camera_target", 3)
-        if self.point_cloud and tuple(self.camera) == tuple(self.camera_target):
-            raise ValueError("camera and camera_target must differ")
+        target = checks.check_numbers(self.camera_target, "camera_target", 3)
+        for i, camera in enumerate(self.cameras):
+            name = "camera" if camera is self.camera else f"camera[{i}]"
+            if checks.check_numbers(camera, name, 3) == target and self.point_cloud:
+                raise ValueError(f"{name} and camera_target must differ")
         if not 0.0 < checks.check_real(self.camera_fov, "camera_fov") < 1.5:
             raise ValueError(f"camera_fov must be in (0, 1.5) rad; got {self.camera_fov}")
+
+    @property
+    def cameras(self) -> tuple:
+        """The camera positions: ``camera`` if it is one (x, y, z), else each of its positions."""
+        nested = isinstance(self.camera, tuple | list) and all(isinstance(c, tuple | list) for c in self.camera)
+        return tuple(self.camera) if nested and self.camera else (self.camera,)
 
 
 @dataclass(frozen=True)
@@ -267,7 +274,8 @@ class RobotReachTask(FabricTask):
                 Slots("moving", Spheres, c.moving, True, role, c.moving_radius[1] * U, speed, tuple(lo), tuple(hi))
             )
         if c.point_cloud:
-            groups.append(Slots("cloud", Points, c.point_cloud, bool(c.moving), "sensed", 1.0, speed))
+            count = c.point_cloud * len(c.cameras)
+            groups.append(Slots("cloud", Points, count, bool(c.moving), "sensed", 1.0, speed))
         return tuple(groups)
 
     def scene_draws(self) -> dict:
@@ -377,27 +385,29 @@ class RobotReachTask(FabricTask):
         return Scene(goal, tuple(sets))
 
     def sense(self, scene: Scene, q: Tensor) -> Scene:
-        """With ``point_cloud``: the cloud recomputed from the true scene (``scene.capture`` from ``camera``; moving
-        scenes every step, with the velocities of the obstacles hit), cropped to the workspace box, the points on
-        shapes the fabric is given exactly (the table) left out, the robot's base filtered out (points within its
-        spheres + ``SELF_FILTER``; the other links never touch a true surface), each point inflated for the robot's
-        smallest sphere (``capture``). A point on a moving obstacle is never inflated into the robot at q (B, n): its
-        radius is at most its clearance to the moving link spheres less ``SELF_FILTER`` (the obstacle reaching the
-        robot is *struck*, not a collision). A point on a static shape keeps its radius whatever q is (a radius that
-        shrank as the robot came near would let the body sink between the points): a start within
+        """With ``point_cloud``: the cloud recomputed from the true scene (``scene.capture`` from each camera, their
+        points one after another; moving scenes every step, with the velocities of the obstacles hit), cropped to the
+        workspace box, the points on shapes the fabric is given exactly (the table) left out, the robot's base filtered
+        out (points within its spheres + ``SELF_FILTER``; the other links never touch a true surface), each point
+        inflated for the robot's smallest sphere (``capture``). A point on a moving obstacle is never inflated into the
+        robot at q (B, n): its radius is at most its clearance to the moving link spheres less ``SELF_FILTER`` (the
+        obstacle reaching the robot is *struck*, not a collision). A point on a static shape keeps its radius whatever q
+        is (a radius that shrank as the robot came near would let the body sink between the points): a start within
         ``envs.core.SENSED_MARGIN`` of the inflated cloud is drawn again (``FabricTask.reset``)."""
         c = self.config
         if not c.point_cloud:
             return scene
         U, kw = self.unit, {"dtype": self.dtype, "device": self.device}
-        camera, target = torch.tensor(c.camera, **kw) * U, torch.tensor(c.camera_target, **kw) * U
+        target = torch.tensor(c.camera_target, **kw) * U
         true = [s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.measured]
         known = [s for g, s in zip(self.layout, scene.obstacles, strict=True) if g.role == "both"]
         far = 2 * self.diagonal
         body = float(self.sphere_radii.min())  # inflated for the robot's smallest sphere
-        cloud = capture(
-            true, camera, target, c.point_cloud, c.camera_fov, far, CAPTURE_ITERATIONS, CAPTURE_TOLERANCE, body
-        )
+        clouds = [
+            capture(true, camera, target, c.point_cloud, c.camera_fov, far, CAPTURE_ITERATIONS, CAPTURE_TOLERANCE, body)
+            for camera in self.camera_positions()
+        ]
+        cloud = clouds[0] if len(clouds) == 1 else tree.map_tensors(lambda *parts: torch.cat(parts, 1), *clouds)
         p = cloud.points
         keep = cloud.active & ((p >= self.workspace_lo) & (p <= self.workspace_hi)).all(-1)  # cropped to the box
         if known:  # the known shapes are given exactly: their points are left out
@@ -425,7 +435,7 @@ class RobotReachTask(FabricTask):
         each link sphere's center that is inside a shape; False where the body touches nothing or touches a seen
         surface. With ``point_cloud``, what no camera sees the fabric is not given."""
         c, U, kw = self.config, self.unit, {"dtype": self.dtype, "device": self.device}
-        camera, target = torch.tensor(c.camera, **kw) * U, torch.tensor(c.camera_target, **kw) * U
+        target = torch.tensor(c.camera_target, **kw) * U
         true = [s for s in self.sets(scene, "measured") if not s.moving]
         with torch.enable_grad():
             centers = self.body_points(q).detach().requires_grad_(True)
@@ -434,8 +444,14 @@ class RobotReachTask(FabricTask):
             (normal,) = torch.autograd.grad(torch.where(torch.isfinite(d), d, 0.0).sum(), centers)
         d, centers = d.detach(), centers.detach()
         inside = d < self.sphere_radii  # (B, P): the link spheres inside a true shape
-        seen = visible(true, camera, target, c.camera_fov, centers - d[..., None] * normal)  # the nearest surface
-        return inside.any(-1) & ~(inside & seen).any(-1)
+        surface = centers - d[..., None] * normal  # the nearest surface point, seen by any camera
+        seen = torch.stack([visible(true, camera, target, c.camera_fov, surface) for camera in self.camera_positions()])
+        return inside.any(-1) & ~(inside & seen.any(0)).any(-1)
+
+    def camera_positions(self) -> list[Tensor]:
+        """The cameras' positions (3,) (m): ``config.cameras`` in the scene unit."""
+        kw = {"dtype": self.dtype, "device": self.device}
+        return [torch.tensor(camera, **kw) * self.unit for camera in self.config.cameras]
 
     def clear_of(self, q: Tensor, sets, margin: float) -> Tensor:
         """(B,) bool: the link spheres at q (B, n) keep ``margin`` (m) from the ``sets`` (base spheres left out

@@ -22,6 +22,7 @@ from torchfabrics.envs.harness import stress
 from torchfabrics.envs.policies import bang_bang, mixed, uniform
 from torchfabrics.envs.scene import COVER, capture, features, visible
 from torchfabrics.envs.state import Scene, State
+from torchfabrics.envs.surfaces import LinkSurfaces
 
 SCENES = {  # name -> config
     "table-plane": {"table": "plane"},
@@ -272,6 +273,26 @@ def test_unseen_contacts_tells_the_surfaces_the_camera_sees_from_those_it_does_n
     assert bool((task.clearance(state.q, raised) < 0).all())
     assert not bool(task.unseen_contacts(raised, state.q).any())
     assert bool(away.unseen_contacts(raised, state.q).all())
+    both = ReachTask(table="plane", shelf=True, point_cloud=1024, camera=((-0.5, 0.0, 1.3), (-0.5, 0.5, 1.3)),
+                     camera_target=(-1.5, 0.0, 1.3))  # both look away
+    assert bool(both.unseen_contacts(raised, state.q).all())
+    helped = ReachTask(table="plane", shelf=True, point_cloud=1024, camera=((-1.5, 0.0, 2.3), (-0.5, 0.0, 1.3)),
+                       camera_target=(0.5, 0.0, 0.3))  # the second is the default one: what it sees is seen
+    assert not bool(helped.unseen_contacts(raised, state.q).any())
+
+
+def test_cameras_around_the_robot_see_what_one_camera_does_not():
+    """Four cameras around the UR5-like arm (1,024 rays each; the cloud's slots and observations grow fourfold): the
+    harness that enters the single camera's unseen surfaces on the table-and-shelf scene (a test above) enters
+    nothing: no violation of the exact shapes, by the spheres or by the arm's own collision shapes."""
+    around = ((-1.0, 0.0, 1.3), (1.0, 0.0, 1.3), (0.0, -1.0, 1.3), (0.0, 1.0, 1.3))
+    one = ReachTask(table="box", shelf=True, point_cloud=1024)
+    env = ReachVectorEnv(num_envs=32, table="box", shelf=True, point_cloud=1024, camera=around,
+                         camera_target=(0.0, 0.0, 0.3))
+    assert env.observation_space.shape[-1] - one.obs_dim == 3 * 1024 * 5
+    assert env.task.layout[group(env.task, "cloud")].count == 4 * 1024
+    r = stress(env, mixed(32, seed=1), 40, seed=3, unseen=env.task.unseen_contacts, surfaces=LinkSurfaces.of(env.task))
+    assert r.raises == r.violations == r.surface_violations == 0 and r.min_clearance > 0
 
 
 @pytest.mark.parametrize("options", [{}, {"dt": MAX_DT, "method": "euler"}], ids=["default", "dt-max-euler"])
@@ -371,6 +392,10 @@ def test_compiled_step_equals_eager_on_a_scene_with_boxes_planes_and_moving_sphe
         ({"moving_radius": (0.1, 0.05)}, ValueError, "moving_radius"),
         ({"point_cloud": -3}, ValueError, "point_cloud"),
         ({"camera": (0.0, 1.0)}, ValueError, "camera must hold 3"),
+        ({"camera": ((0.0, 1.0, 1.0), (0.0, 1.0))}, ValueError, r"camera\[1\] must hold 3"),
+        ({"camera": ((0.0, 1.0, 1.0), (0.0, float("nan"), 1.0))}, ValueError, r"camera\[1\]\[1\]"),
+        ({"camera": ()}, ValueError, "camera must hold 3"),
+        ({"camera": ((0.5, 0.0, 0.3),), "point_cloud": 8}, ValueError, r"camera\[0\] and camera_target must differ"),
         ({"camera_fov": 2.0}, ValueError, "camera_fov"),
     ],
 )

@@ -8,6 +8,7 @@ import torch
 
 import torchfabrics.envs as tfe
 import torchfabrics.integrate as tfi
+from torchfabrics.envs.core import REDRAWS
 
 IDS = sorted(tfe.ENVS)
 
@@ -90,7 +91,7 @@ def test_a_colliding_draw_is_drawn_again_and_autoreset_never_wedges(monkeypatch)
         vec.step(np.zeros((8, 2)))
         assert bool((task.limit_margin(vec.unwrapped.state.q) > 0).all())
     monkeypatch.setattr(task, "sample", lambda u: (original(u)[0] + 100.0, original(u)[1]))
-    with pytest.raises(ValueError, match=r"after 16 draws \(the scene sampler leaves no free start\)"):
+    with pytest.raises(ValueError, match=rf"after {REDRAWS} draws \(the scene sampler leaves no free start\)"):
         vec.reset(seed=4)
 
 
