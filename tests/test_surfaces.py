@@ -63,7 +63,7 @@ def test_samples_outside_their_sphere_are_still_found():
     below ``NEAR``, and it moved (the widened bound was needed)."""
     task = PandaReachTask(dtype=torch.float64, table="box", shelf=True)
     surfaces = LinkSurfaces.of(task)
-    out = torch.tensor([0.0, 0.0, -0.04], dtype=torch.float64)  # down, toward the table and the shelf's boards
+    out = torch.tensor([0.0, 0.0, -0.04], dtype=torch.float64)  # along each joint frame's -z
     widened = dataclasses.replace(
         surfaces, points=tuple(p + out for p in surfaces.points), excess=tuple(e + 0.04 for e in surfaces.excess)
     )
