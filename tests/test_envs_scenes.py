@@ -123,22 +123,26 @@ def test_the_table_under_the_base_is_no_collision(table):
 @pytest.mark.parametrize("scene", STATIC)
 def test_static_scenes_never_violate(scene):
     """16 envs x 200 steps (3,200 env steps) of uniform, bang-bang and adversarial actions (targets inside the
-    nearest obstacle, beyond the limits, far away), autoreset on: no collision, no limit crossed, no raise, and the
-    true-body clearance stays > 0 (longer: 51,200 env steps per scene, 0 violations, in the issue's report)."""
+    nearest obstacle, beyond the limits, far away), autoreset on: no collision, no limit crossed, no raise; the
+    link spheres' clearance stays > 0, and the real links' (their collision meshes' samples, ``LinkSurfaces``) is no
+    smaller (longer: 102,400 env steps of the plane and the shelf scenes in the README, 0 violations of either)."""
     env = PandaReachVectorEnv(num_envs=16, **SCENES[scene])
-    result = stress(env, mixed(16, seed=1), 200, seed=3)
+    result = stress(env, mixed(16, seed=1), 200, seed=3, surfaces=LinkSurfaces.of(env.task))
     print(f"PandaReach {scene}: {result}")
     assert result.steps == 3200 and result.raises == 0 and result.violations == 0 and result.struck == 0
     assert result.min_clearance > 0 and result.min_limit_margin > 0
+    assert result.surface_violations == 0 and result.min_surface_clearance >= result.min_clearance
 
 
 @pytest.mark.slow
 @pytest.mark.parametrize("scene", STATIC)
 def test_static_scenes_on_reach_never_violate(scene):
+    """As above on the UR5-like arm, 64 envs x 150 steps, its collision shapes' samples no nearer than its spheres."""
     env = ReachVectorEnv(num_envs=64, **SCENES[scene])
-    result = stress(env, mixed(64, seed=1), 150, seed=3)
+    result = stress(env, mixed(64, seed=1), 150, seed=3, surfaces=LinkSurfaces.of(env.task))
     print(f"Reach {scene}: {result}")
     assert result.raises == 0 and result.violations == 0 and result.struck == 0 and result.min_clearance > 0
+    assert result.surface_violations == 0 and result.min_surface_clearance >= result.min_clearance
 
 
 def test_moving_spheres_advance_by_v_dt_and_stay_in_their_box():
