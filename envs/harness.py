@@ -63,12 +63,11 @@ def stress(env: FabricVectorEnv, policy, steps: int, seed: int = 0, unseen=None,
             continue
         result.steps += env.num_envs
         result.violations += int((info["collision"] | info["joint_limit_violation"]).sum())
+        q = torch.as_tensor(info["q"], dtype=before.q.dtype, device=before.q.device)  # the configurations reached
         if unseen is not None and bool(info["collision"].any()):
-            q = torch.as_tensor(info["q"], dtype=before.q.dtype, device=before.q.device)
             result.unseen += int((unseen(before.scene, q).cpu().numpy() & info["collision"]).sum())
         result.struck += int(info["struck"].sum())
         if surfaces is not None:
-            q = torch.as_tensor(info["q"], dtype=before.q.dtype, device=before.q.device)
             sets = before.scene.obstacles
             for _ in range(env.task.config.substeps):
                 sets = advance(sets, env.task.config.dt)

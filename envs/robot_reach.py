@@ -38,6 +38,7 @@ from .scene import (
     gaps,
     smallest,
     smallest_over_slots,
+    smallest_per_point,
     span,
     sphere_gap,
     visible,
@@ -440,7 +441,7 @@ class RobotReachTask(FabricTask):
         with torch.enable_grad():
             centers = self.body_points(q).detach().requires_grad_(True)
             g = gaps(true, centers, None, self.body.fixed)  # (B, P, K): the centers' signed distances
-            d = g.amin(-1) if g.shape[-1] else g.new_full(g.shape[:2], torch.inf)
+            d = smallest_per_point(g)
             (normal,) = torch.autograd.grad(torch.where(torch.isfinite(d), d, 0.0).sum(), centers)
         d, centers = d.detach(), centers.detach()
         inside = d < self.sphere_radii  # (B, P): the link spheres inside a true shape

@@ -118,6 +118,11 @@ def smallest(g: Tensor) -> Tensor:
     return g.flatten(1).amin(-1)
 
 
+def smallest_per_point(g: Tensor) -> Tensor:
+    """The smallest entry (B, P) over the slots of gaps (B, P, K) (+inf with none)."""
+    return g.amin(-1) if g.shape[-1] else g.new_full(g.shape[:-1], torch.inf)
+
+
 def advance(sets: tuple, dt) -> tuple:
     """The sets ``dt`` (s) later on straight lines (``Obstacles.at``); static sets as they are."""
     return tree.advance(tuple(sets), dt)

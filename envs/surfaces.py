@@ -23,7 +23,7 @@ from torch import Tensor
 
 from torchfabrics import tree
 
-from .scene import gaps, smallest
+from .scene import gaps, smallest, smallest_per_point
 
 NEAR = 0.05  # m: (row, sample group) pairs whose bound is below this are evaluated sample by sample
 
@@ -51,18 +51,18 @@ class LinkSurfaces:
             index = torch.tensor([i for i, name in enumerate(spheres.links) if name == link], dtype=torch.int64)
             frame, T = chain.locate(link)
             samples, T = torch.as_tensor(samples, dtype=task.dtype), T.to(task.dtype)
+            joint = (samples @ T[:3, :3].T + T[:3, 3]).to(task.device)  # in the joint frame
             if not len(index):  # no sphere holds this link's samples: all of them are evaluated every time
                 frames.append(frame)
-                points.append((samples @ T[:3, :3].T + T[:3, 3]).to(task.device))
+                points.append(joint)
                 owners.append(-1)
                 excess.append(math.inf)
                 continue
             outside, owner = (torch.cdist(samples, centers[index]) - radii[index]).min(-1)  # (P,) in the link frame
-            samples = samples @ T[:3, :3].T + T[:3, 3]  # in the joint frame
             for k in torch.unique(owner).tolist():
                 mine = owner == k
                 frames.append(frame)
-                points.append(samples[mine].to(task.device))
+                points.append(joint[mine.to(task.device)])
                 owners.append(int(index[k]))
                 excess.append(float(outside[mine].max()))
         return cls(tuple(frames), tuple(points), tuple(owners), tuple(excess))
@@ -94,8 +94,3 @@ class LinkSurfaces:
                 d = smallest(gaps(tree.take(against, rows, q.shape[0]), world))
                 out[rows] = torch.minimum(out[rows], d)
         return out
-
-
-def smallest_per_point(g: Tensor) -> Tensor:
-    """The smallest entry (B, P) over the slots of gaps (B, P, K) (+inf with none)."""
-    return g.amin(-1) if g.shape[-1] else g.new_full(g.shape[:-1], torch.inf)
