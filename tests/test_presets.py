@@ -1,10 +1,12 @@
 """torchfabrics.presets: each recipe builds from its dataclass of constants, the envs' fabrics are the presets
 built from their configs, and a bad constant raises naming its field. The reaching fabric serves any robot: the
 Panda's preset is it at scale 1, a robot twice the size moves exactly as the Panda in joint space, the orientation
-option turns the TCP to a target rotation."""
+option turns the TCP to a target rotation, and an arm with short lever arms near its ready pose (a straight-up 7-dof
+arm, a mobile manipulator's arm) still converges in seconds through its goal weight."""
 
 import re
 from importlib.resources import files
+from pathlib import Path
 
 import pytest
 import torch
@@ -20,6 +22,8 @@ from torchfabrics.presets import (
     PointMassFabric,
     ReachingFabric,
     gained,
+    goal_weight,
+    lever_arm,
     panda_fabric,
     planar_arm_fabric,
     point_mass_fabric,
@@ -135,6 +139,81 @@ def test_a_robot_twice_the_size_moves_the_same_in_joint_space():
     _, _, doubled_inputs = reaching_state(panda, scale=2.0)
     qdd = reaching_fabric(panda).double()(q, qd, **inputs)
     torch.testing.assert_close(reaching_fabric(big).double()(q, qd, **doubled_inputs), qdd, rtol=1e-9, atol=1e-9)
+
+
+DATA = Path(__file__).parent / "data"
+IIWA = DATA / "iiwa_like_description"
+
+
+def iiwa_like(spheres: bool = True) -> Robot:
+    """The 7-dof iiwa-like arm of tests/data (ready: all zeros, straight up: a singular pose) with its shipped 65
+    spheres."""
+    options = {"end_link": "tool", "package_dirs": {"iiwa_like_description": IIWA}}
+    return load_urdf(IIWA / "urdf" / "iiwa_like.urdf", spheres=IIWA / "spheres_65.yaml" if spheres else None, **options)
+
+
+def test_the_lever_arm_is_the_weakest_singular_value_of_the_tcp_jacobian_near_ready():
+    """``lever_arm`` equals an independent computation (autograd Jacobians of the TCP's forward kinematics at the
+    same seeded poses; 1e-10); the doubled Panda has the Panda's (per unit of size); the Panda's and the UR5-like
+    arm's goal weight is exactly 1 (their fabrics unchanged), a straight-up arm's is hundreds, and a rotation target
+    raises it (the axes' lever arm is shorter than the position's)."""
+    panda = load_panda()
+    g = torch.Generator().manual_seed(0)
+    q = (panda.ready + 0.5 * (2 * torch.rand(256, 7, generator=g, dtype=D) - 1)).clamp(panda.lower, panda.upper)
+    J = torch.func.vmap(torch.func.jacrev(lambda x: panda.end_effector()(x[None])[0]))(q)  # (256, 3, 7)
+    expected = float(torch.linalg.svdvals(J)[:, -1].quantile(0.05))
+    assert lever_arm(panda) == pytest.approx(expected, rel=1e-10, abs=0)
+    text = (files("torchfabrics.robots") / "assets" / "panda.urdf").read_text()
+    doubled = re.sub(r'xyz="([^"]+)"', lambda m: 'xyz="' + " ".join(str(2 * float(v)) for v in m[1].split()) + '"',
+                     text)  # fmt: skip
+    big = Robot(chain_from_urdf(doubled, end_link="panda_hand_tcp"), "panda_hand_tcp", PANDA_READY, panda.spheres)
+    assert lever_arm(big) == pytest.approx(lever_arm(panda), rel=1e-9)
+    assert goal_weight(panda) == 1.0 and goal_weight(load_ur5_like()) == 1.0
+    arm = iiwa_like(spheres=False)
+    assert lever_arm(arm) < 0.05 * lever_arm(panda) and goal_weight(arm) > 100
+    assert goal_weight(panda, 0.1) > 2 and lever_arm(panda, 0.1) < lever_arm(panda)
+
+
+def reach_errors(robot: Robot, weight: float | None, obstacles: bool = True, seconds: float = 8.0) -> torch.Tensor:
+    """The TCP errors (10,) (m) after ``seconds`` from ready to the TCP at ready + U(-0.5, 0.5) rad (0.2 rad inside
+    the limits), semi-implicit safe steps of ``SAFE_DT``; ``obstacles``: a ball of r 6 cm x size 10-14 cm x size off
+    the middle of each straight path (the first of 32 draws clear of the start and the target by 2 cm)."""
+    g = torch.Generator().manual_seed(1)
+    n, s = 10, size_scale(robot)
+    lower = torch.where(torch.isfinite(robot.lower), robot.lower + 0.2, robot.ready - 3.0)
+    upper = torch.where(torch.isfinite(robot.upper), robot.upper - 0.2, robot.ready + 3.0)
+    target = (robot.ready + 0.5 * (2 * torch.rand(n, robot.n, generator=g, dtype=D) - 1)).clamp(lower, upper)
+    goal, q0 = robot.end_effector()(target), robot.ready[None].repeat(n, 1)
+    inputs = {"goal": goal}
+    if obstacles:
+        middle = (robot.end_effector()(q0) + goal)[:, None] / 2
+        off = torch.nn.functional.normalize(torch.randn(n, 32, 3, generator=g, dtype=D), dim=-1)
+        centers = middle + off * s * (0.10 + 0.04 * torch.rand(n, 32, 1, generator=g, dtype=D))
+        radii = torch.full((n, 32), 0.06 * s, dtype=D)
+        bodies = [robot.collision_points()(q).view(n, -1, 3) for q in (q0, target)]
+        clear = torch.minimum(*[Spheres(centers, radii).signed_distance(y, robot.sphere_radii).amin(1) for y in bodies])
+        first = (clear > 0.02).long().argmax(-1)
+        rows = torch.arange(n)
+        inputs["obstacles"] = Spheres(
+            centers[rows, first, None], radii[rows, first, None], (clear > 0.02)[rows, first, None]
+        )
+        assert int(inputs["obstacles"].active.sum()) >= 5
+    fabric = reaching_fabric(robot, weight=weight, obstacles=obstacles, self_collision=obstacles).double()
+    with torch.no_grad():
+        qs, _ = tf.rollout(fabric, q0, torch.zeros_like(q0), SAFE_DT, round(seconds / SAFE_DT), method="semi_implicit",
+                           **inputs)  # fmt: skip
+    return (robot.end_effector()(qs[:, -1]) - goal).norm(dim=-1)
+
+
+def test_an_arm_with_short_lever_arms_converges_through_its_goal_weight():
+    """The straight-up iiwa-like arm (65 spheres, a ball near each path) and the mobile manipulator's 5-dof arm
+    (kinematics only): all 10 targets within 1 mm after 8 s with the default goal weight (measured: 0.65 and 0.41 mm
+    at most), where the weight sized by reach alone (1) leaves most of them creeping far off (measured: 9 and 7 of
+    10 above 1 mm, up to 80 and 6 mm)."""
+    mobile = load_urdf(DATA / "mobile_like.urdf", end_link="gripper_link", root_link="base_link")
+    for robot, obstacles in ((iiwa_like(), True), (mobile, False)):
+        assert float(reach_errors(robot, None, obstacles).max()) <= 1e-3
+        assert int((reach_errors(robot, 1.0, obstacles) > 1e-3).sum()) >= 5
 
 
 def rotation_error(a: torch.Tensor, b: torch.Tensor) -> float:

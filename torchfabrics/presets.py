@@ -12,7 +12,10 @@ build their fabrics here from their configs' same-named fields; examples, benchm
 from __future__ import annotations
 
 import dataclasses
+import math
 from dataclasses import dataclass
+
+import torch
 
 from .checks import check_int, check_numbers, check_positive
 from .components import (
@@ -30,7 +33,7 @@ from .components import (
     attractor,
 )
 from .fabric import Damping, Fabric, Forcing, Leaf, SpeedControl, Weighted
-from .maps import TaskMap
+from .maps import TaskMap, linearize
 from .potential import Potential
 from .robots import PlanarArm, Robot
 
@@ -208,11 +211,61 @@ def size_scale(robot: Robot) -> float:
     return round(robot.reach / REFERENCE_REACH, 2)
 
 
+REFERENCE_LEVER = 0.2038  # the Panda's ``lever_arm`` (0.20388), rounded down: its goal weight is exactly 1
+MAX_GOAL_WEIGHT = 1000.0
+
+
+def lever_arm(robot: Robot, orientation: float | None = None, poses: int = 256, quantile: float = 0.05) -> float:
+    """How far the attractor's task moves per radian in its weakest direction near the ready pose, per unit of
+    size: the ``quantile`` over ``poses`` configurations (ready + U(-0.5, 0.5) rad per joint, within the limits;
+    seed 0) of the smallest singular value of the task's Jacobian (m/rad; values below 1e-9 of the largest left out:
+    directions no joint moves), over ``size_scale(robot)``. The task: the TCP's position (3 rows); with
+    ``orientation`` (m, for the Panda's size: ``orientation_length``) also the two points that far along the TCP's x
+    and y axes, relative to the TCP (6 rows more: the rotation times the length). The Panda's: 0.204 (position),
+    0.056 (with orientation 0.1); a 7-dof arm whose ready pose stands straight up (singular): 0.008."""
+    g = torch.Generator().manual_seed(0)
+    ready, s = robot.ready, size_scale(robot)
+    lower = torch.where(torch.isfinite(robot.lower), robot.lower, ready - math.pi)
+    upper = torch.where(torch.isfinite(robot.upper), robot.upper, ready + math.pi)
+    q = ready + 0.5 * (2 * torch.rand(poses, robot.n, generator=g, dtype=ready.dtype) - 1)
+    q = torch.minimum(torch.maximum(q, lower), upper)
+    if orientation is None:
+        task = robot.end_effector()
+    else:
+        length = orientation * s
+        task = robot.points([robot.end_link] * 3, [[0.0, 0.0, 0.0], [length, 0.0, 0.0], [0.0, length, 0.0]])
+    J = linearize(task, q, torch.zeros_like(q)).J.dense()  # (poses, 3 or 9, n)
+    if orientation is not None:
+        J = torch.cat([J[:, :3], J[:, 3:] - J[:, :3].repeat(1, 2, 1)], 1)  # the axis points relative to the TCP
+    sv = torch.linalg.svdvals(J)  # (poses, min(rows, n)), largest first
+    weakest = torch.where(sv > 1e-9 * sv[:, :1], sv, torch.inf).amin(-1)
+    return float(weakest.quantile(quantile)) / s
+
+
+def goal_weight(robot: Robot, orientation: float | None = None) -> float:
+    """The factor on the attractors' near-goal weight (eq. 125's m_hi) that ``reaching_fabric`` gives ``robot``:
+    (``REFERENCE_LEVER`` / ``lever_arm(robot, orientation)``)^2 in [1, ``MAX_GOAL_WEIGHT``], the reference being the
+    Panda's position lever arm (the Panda's and the UR5-like arm's position factor: 1; the Panda's with orientation:
+    13.4).
+
+    Why: near the goal the damping (beta ~ 6.5) makes the motion overdamped, and along the task's weakest direction,
+    of lever arm sigma (m/rad), it closes the error at a rate ~ sigma^2 k a / (beta m_q), m_q the joint-space mass
+    (base inertia, posture, limit barriers) that the task metric does not scale: an arm that is often near a
+    singular pose (sigma tens of times smaller than the Panda's) creeps a few mm per second for tens of seconds, and
+    so does a pose target's rotation. A task metric f times larger makes the task's share of that mass f times
+    larger, so the weakest direction closes about f times faster; (lever ratio)^2 brings the weakest twentieth of
+    the poses near ready to the rate of the Panda's position. Any factor keeps the fabric a fabric (a larger metric
+    on the attractors' leaves), so the guarantees are unchanged; the barriers weigh relatively less, so clearances
+    shrink (measured: bench/bench_reaching.py, the README's "Your robot")."""
+    return min(MAX_GOAL_WEIGHT, max(1.0, (REFERENCE_LEVER / lever_arm(robot, orientation)) ** 2))
+
+
 def reaching_fabric(
     robot: Robot,
     config: ReachingFabric = ReachingFabric(),
     *,
     scale: float | None = None,
+    weight: float | None = None,
     obstacles: bool = True,
     self_collision: bool = True,
     orientation: bool = False,
@@ -233,9 +286,11 @@ def reaching_fabric(
     Panda) sizes them to this one (``ReachingFabric.scaled``), so one ``SAFE_DT`` serves every robot: any dt keeps
     the guarantee (the safe steps split where they must), and at dt = ``SAFE_DT`` they split few (measured under the
     guarantee harness's actions: 1.005 and 1.002 integration steps per step on the Panda and the UR5-like arm with
-    semi-implicit Euler, 1.000 with rk4; explicit Euler 1.4-1.5). The maps default to ``robot.collision_points()``
-    (shared by both sphere groups) and ``robot.end_effector()``; pass them to share them with a caller that
-    measures the same points.
+    semi-implicit Euler, 1.000 with rk4; explicit Euler 1.4-1.5). ``weight`` (default ``goal_weight(robot)``, with
+    ``orientation`` its rotation too: 1.0 for the Panda's and the UR5-like arm's position) multiplies the attractors'
+    near-goal weight, so that a task with short lever arms near the ready pose still converges in seconds. The maps
+    default to ``robot.collision_points()`` (shared by both sphere groups) and ``robot.end_effector()``; pass them to
+    share them with a caller that measures the same points.
     """
     if (obstacles or self_collision) and robot.spheres is None:
         raise ValueError(
@@ -243,6 +298,9 @@ def reaching_fabric(
             "obstacles=False and self_collision=False"
         )
     c = config.scaled(size_scale(robot) if scale is None else scale)
+    length = config.orientation_length if orientation else None
+    factor = goal_weight(robot, length) if weight is None else check_positive(weight, "weight")
+    c = dataclasses.replace(c, attractor_near_weight=c.attractor_near_weight * factor)
     weights = {"a": c.attractor_sharpness, "m_hi": c.attractor_near_weight, "m_lo": c.attractor_far_weight}
     weights["a_m"] = c.attractor_weight_rate
     goal = GoalOffset() @ (robot.end_effector() if end_effector is None else end_effector)
@@ -274,10 +332,10 @@ def panda_fabric(
     points: TaskMap | None = None,
     end_effector: TaskMap | None = None,
 ) -> Fabric:
-    """The Panda's reaching fabric: ``reaching_fabric`` at scale 1 (``config`` as given), with its 14 joint-limit
-    margins, 32 link spheres and 180 self-collision pairs (``load_panda``)."""
+    """The Panda's reaching fabric: ``reaching_fabric`` at scale 1 and goal weight 1 (``config`` as given), with its
+    14 joint-limit margins, 32 link spheres and 180 self-collision pairs (``load_panda``)."""
     options = {"obstacles": obstacles, "self_collision": self_collision, "points": points}
-    return reaching_fabric(robot, config, scale=1.0, end_effector=end_effector, **options)
+    return reaching_fabric(robot, config, scale=1.0, weight=1.0, end_effector=end_effector, **options)
 
 
 def rest(a1: float | None) -> Potential | None:
