@@ -26,7 +26,7 @@ import torchfabrics as tf
 from torchfabrics.components import Spheres
 from torchfabrics.presets import SAFE_DT, ReachingFabric, goal_weight, reaching_fabric, size_scale
 from torchfabrics.robots import Robot, fit_collision_spheres, load_panda, load_ur5_like, load_urdf
-from torchfabrics.robots.collision import MARGIN
+from torchfabrics.robots.collision import MARGIN, coverage
 
 D = torch.float64
 DATA = Path(__file__).resolve().parent.parent / "tests" / "data"
@@ -111,17 +111,23 @@ def main(argv=None) -> None:
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     t = args.seconds
-    print(f"| robot | fit s | spheres | goal weight | weight | TCP error {t / 2:g} s median / max mm | {t:g} s "
-          f"median / max mm | within 1 mm at {t:g} s | balls | smallest clearance mm |")  # fmt: skip
-    print("|---|---:|---:|---:|---|---:|---:|---:|---:|---:|")
+    print(f"| robot | fit s | spheres | self pairs | fresh samples outside (worst mm) | goal weight | weight | "
+          f"TCP error {t / 2:g} s median / max mm | {t:g} s median / max mm | within 1 mm at {t:g} s | balls | "
+          "smallest clearance mm |")  # fmt: skip
+    print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|")
     for name, (robot, fit) in test_robots().items():
         w = goal_weight(robot)
+        covered = "—"  # a robot without link geometry (the Panda's spheres were fitted to its meshes' samples)
+        if robot.geometry:
+            outside, worst = coverage(robot, robot.spheres)
+            covered = f"{outside:.2%} ({1e3 * worst:.1f})"
+        fitted = " | ".join([f"{fit:.1f}" if fit else "shipped", str(len(robot.sphere_radii)),
+                             str(len(robot.self_collision_pairs)), covered])  # fmt: skip
         for label, weight in (("default", None), ("1 (reach only)", 1.0)):
             r = reach(robot, weight, args.seconds)
             cells = [f"{r['median4']:.2f} / {r['max4']:.2f}", f"{r['median8']:.2f} / {r['max8']:.2f}",
                      f"{r['within']}/10", str(r["balls"]), f"{r['clearance']:.1f}"]  # fmt: skip
-            print(f"| {name} | {fit:.1f} | {len(robot.sphere_radii)} | {w:.1f} | {label} | " + " | ".join(cells) + " |",
-                  flush=True)  # fmt: skip
+            print(f"| {name} | {fitted} | {w:.1f} | {label} | " + " | ".join(cells) + " |", flush=True)
             if w == 1.0:
                 break
     if args.orientation:
