@@ -74,6 +74,30 @@ def test_attractor_potential_value_by_quadrature_has_the_analytic_gradient():
     assert torch.allclose(psi(torch.stack([torch.zeros_like(r), -r], -1)), values, atol=TIGHT)
 
 
+def test_the_goal_term_weighs_only_near_the_goal_and_keeps_psi_a_potential():
+    """RBFWeight's m_goal exp(-(|x| / r_goal)^2) (``presets.goal_weight``'s extra weight at the goal): w(0) =
+    m_hi + m_goal, beyond a few r_goal eq. 125 to 1e-12, the gradient equals autograd; the attractor potential with
+    it (the Panda-size constants at weight 100: m_goal = 198, r_goal = 0.05) still has the analytic gradient of its
+    quadrature value (1e-6 relative), and m_goal = 0 is eq. 125 bit for bit."""
+    plain, bumped = RBFWeight(2.0, 0.3, 0.75), RBFWeight(2.0, 0.3, 0.75, m_goal=198.0, r_goal=0.05)
+    x = points(64, scale=0.2)
+    assert torch.allclose(bumped.gradient(x), autograd_gradient(bumped, x), atol=1e-9)
+    assert float(bumped(torch.zeros(1, 2, dtype=D))) == pytest.approx(200.0, abs=TIGHT)
+    far = points(64, scale=3.0)
+    far = far[far.norm(dim=-1) > 0.4]
+    assert torch.allclose(bumped(far), plain(far), rtol=0, atol=1e-12)
+    assert torch.equal(RBFWeight(2.0, 0.3, 0.75, m_goal=0.0)(x), plain(x))
+    psi = AttractorPotential(5.0, 10.0, 2.0, 0.3, 0.75, m_goal=198.0, r_goal=0.05)
+    for scale in (0.2, 3.0):
+        y = points(64, scale=scale)
+        analytic, by_autograd = psi.gradient(y), autograd_gradient(psi, y)
+        assert float((analytic - by_autograd).abs().max()) < 1e-6 * float(analytic.abs().max())
+    with pytest.raises(ValueError, match="m_goal"):
+        RBFWeight(m_goal=-1.0)
+    with pytest.raises(ValueError, match="r_goal"):
+        RBFWeight(r_goal=0.0)
+
+
 def test_attractor_potential_gradient_is_bounded():
     """A finite potential (Def. 4.3): |d psi| <= k max(m_hi, m_lo) everywhere, including far away and at 0."""
     psi = AttractorPotential(k=5.0, a=10.0, m_hi=2.0, m_lo=0.3)

@@ -207,7 +207,7 @@ def reach_errors(robot: Robot, weight: float | None, obstacles: bool = True, sec
 
 def test_an_arm_with_short_lever_arms_converges_through_its_goal_weight():
     """The straight-up iiwa-like arm (65 spheres, a ball near each path) and the mobile manipulator's 5-dof arm
-    (kinematics only): all 10 targets within 1 mm after 8 s with the default goal weight (measured: 0.65 and 0.41 mm
+    (kinematics only): all 10 targets within 1 mm after 8 s with the default goal weight (measured: 0.67 and 0.12 mm
     at most), where the weight sized by reach alone (1) leaves most of them creeping far off (measured: 9 and 7 of
     10 above 1 mm, up to 80 and 6 mm)."""
     mobile = load_urdf(DATA / "mobile_like.urdf", end_link="gripper_link", root_link="base_link")

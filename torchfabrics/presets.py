@@ -110,6 +110,7 @@ class ReachingFabric:
     attractor_near_weight: float = 2.0  # m_hi of eq. 125 (at the goal)
     attractor_far_weight: float = 0.3  # m_lo of eq. 125 (far from it)
     attractor_weight_rate: float = 0.75  # a_m of eq. 125 (1/m)
+    goal_radius: float = 0.05  # m: the goal weight's extra weight acts within about this of the goal (``goal_weight``)
     orientation_gain: float = 10.0  # k of the orientation attractor (m/s^2), with ``orientation=True``
     orientation_length: float = 0.1  # m: its points' distance from the TCP along the TCP's x and y axes
     barrier_lam: float = 0.01
@@ -130,7 +131,7 @@ class ReachingFabric:
             if self.activation is None:
                 raise ValueError("capacity needs an activation distance (the slots beyond it are the ones left out)")
         positive = ("base_inertia", "posture_weight", "attractor_gain", "attractor_sharpness", "attractor_near_weight")
-        positive += ("attractor_weight_rate", "orientation_gain", "orientation_length", "barrier_lam")
+        positive += ("attractor_weight_rate", "goal_radius", "orientation_gain", "orientation_length", "barrier_lam")
         _check(self, (*positive, "damping_minimum", "damping_rate", "speed"))
         _check(self, ("attractor_far_weight", "damping_gain", "damping_radius", "rest_barrier"), allow_zero=True)
 
@@ -146,6 +147,7 @@ class ReachingFabric:
             attractor_near_weight=self.attractor_near_weight / s**2,
             attractor_far_weight=self.attractor_far_weight / s**2,
             attractor_weight_rate=self.attractor_weight_rate / s,
+            goal_radius=self.goal_radius * s,
             orientation_gain=self.orientation_gain * s,
             orientation_length=self.orientation_length * s,
             damping_rate=self.damping_rate / s,
@@ -243,20 +245,22 @@ def lever_arm(robot: Robot, orientation: float | None = None, poses: int = 256, 
 
 
 def goal_weight(robot: Robot, orientation: float | None = None) -> float:
-    """The factor on the attractors' near-goal weight (eq. 125's m_hi) that ``reaching_fabric`` gives ``robot``:
+    """The factor on the attractors' weight at the goal that ``reaching_fabric`` gives ``robot``:
     (``REFERENCE_LEVER`` / ``lever_arm(robot, orientation)``)^2 in [1, ``MAX_GOAL_WEIGHT``], the reference being the
     Panda's position lever arm (the Panda's and the UR5-like arm's position factor: 1; the Panda's with orientation:
-    13.4).
+    13.4). The extra weight acts only within about ``goal_radius`` (5 cm x size) of the goal.
 
     Why: near the goal the damping (beta ~ 6.5) makes the motion overdamped, and along the task's weakest direction,
     of lever arm sigma (m/rad), it closes the error at a rate ~ sigma^2 k a / (beta m_q), m_q the joint-space mass
     (base inertia, posture, limit barriers) that the task metric does not scale: an arm that is often near a
     singular pose (sigma tens of times smaller than the Panda's) creeps a few mm per second for tens of seconds, and
     so does a pose target's rotation. A task metric f times larger makes the task's share of that mass f times
-    larger, so the weakest direction closes about f times faster; (lever ratio)^2 brings the weakest twentieth of
-    the poses near ready to the rate of the Panda's position. Any factor keeps the fabric a fabric (a larger metric
-    on the attractors' leaves), so the guarantees are unchanged; the barriers weigh relatively less, so clearances
-    shrink (measured: bench/bench_reaching.py, the README's "Your robot")."""
+    larger, so the weakest direction closes about f times faster (the attractor's potential is weighted by its
+    metric, Sec. 9.3: its acceleration stays the same); (lever ratio)^2 brings the weakest twentieth of the poses
+    near ready to the rate of the Panda's position. Any factor keeps the fabric a fabric (another radial weight of
+    the attractor's leaf and potential), so the guarantees are unchanged; beyond ``goal_radius`` nothing changes
+    (the same weight everywhere on the way: the harness's clearances stay, bench/bench_reaching.py and the README's
+    "Your robot")."""
     return min(MAX_GOAL_WEIGHT, max(1.0, (REFERENCE_LEVER / lever_arm(robot, orientation)) ** 2))
 
 
@@ -288,7 +292,9 @@ def reaching_fabric(
     guarantee harness's actions: 1.005 and 1.002 integration steps per step on the Panda and the UR5-like arm with
     semi-implicit Euler, 1.000 with rk4; explicit Euler 1.4-1.5). ``weight`` (default ``goal_weight(robot)``, with
     ``orientation`` its rotation too: 1.0 for the Panda's and the UR5-like arm's position) multiplies the attractors'
-    near-goal weight, so that a task with short lever arms near the ready pose still converges in seconds. The maps
+    weight at the goal (m_hi; within about ``goal_radius`` of it: ``RBFWeight``'s m_goal = (weight - 1) m_hi), so
+    that a task with short lever arms near the ready pose still converges in seconds while the approach, and what
+    the barriers weigh against it there, stay as they are. The maps
     default to ``robot.collision_points()`` (shared by both sphere groups) and ``robot.end_effector()``; pass them to
     share them with a caller that measures the same points.
     """
@@ -300,9 +306,9 @@ def reaching_fabric(
     c = config.scaled(size_scale(robot) if scale is None else scale)
     length = config.orientation_length if orientation else None
     factor = goal_weight(robot, length) if weight is None else check_positive(weight, "weight")
-    c = dataclasses.replace(c, attractor_near_weight=c.attractor_near_weight * factor)
     weights = {"a": c.attractor_sharpness, "m_hi": c.attractor_near_weight, "m_lo": c.attractor_far_weight}
-    weights["a_m"] = c.attractor_weight_rate
+    weights |= {"a_m": c.attractor_weight_rate, "r_goal": c.goal_radius}
+    weights["m_goal"] = 0.0 if factor <= 1 else (factor - 1) * c.attractor_near_weight  # at the goal: m_hi x factor
     goal = GoalOffset() @ (robot.end_effector() if end_effector is None else end_effector)
     leaf, forcing = attractor(goal, k=c.attractor_gain, **weights)
     barrier = {"lam": c.barrier_lam, "rest": rest(c.rest_barrier)}  # the sphere groups' (the limits' rest too)

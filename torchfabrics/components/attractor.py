@@ -125,25 +125,36 @@ class AxesOffset(TaskMap):
 
 
 class RBFWeight(Potential):
-    """w(x) = (m_hi - m_lo) exp(-(a_m |x|)^2) + m_lo (eq. 125), analytic gradient."""
+    """w(x) = (m_hi - m_lo) exp(-(a_m |x|)^2) + m_lo (eq. 125) + m_goal exp(-(|x| / r_goal)^2), analytic gradient.
+
+    The last term (default m_goal = 0: eq. 125 exactly) weighs only the last few ``r_goal`` before the goal more:
+    where an arm's short lever arms make the approach creep (``presets.goal_weight``), without changing the weight
+    along the way."""
 
     learnable = ("m_hi", "m_lo")  # attractor priority metric (eq. 125); see torchfabrics.parameters
 
-    def __init__(self, m_hi: float = 2.0, m_lo: float = 0.3, a_m: float = 0.75):
+    def __init__(self, m_hi: float = 2.0, m_lo: float = 0.3, a_m: float = 0.75, m_goal: float = 0.0,
+                 r_goal: float = 0.05):  # fmt: skip
         super().__init__()
         self.m_hi, self.m_lo = check_positive(m_hi, "m_hi"), check_positive(m_lo, "m_lo", allow_zero=True)
         self.a_m = check_positive(a_m, "a_m")
+        self.m_goal, self.r_goal = check_positive(m_goal, "m_goal", allow_zero=True), check_positive(r_goal, "r_goal")
 
     def radial(self, s: Tensor) -> Tensor:
         """w as a function of the radius s = |x|."""
-        return (self.m_hi - self.m_lo) * torch.exp(-((self.a_m * s) ** 2)) + self.m_lo
+        w = (self.m_hi - self.m_lo) * torch.exp(-((self.a_m * s) ** 2)) + self.m_lo
+        return w if self.m_goal == 0 else w + self.m_goal * torch.exp(-((s / self.r_goal) ** 2))
 
     def forward(self, x: Tensor) -> Tensor:
-        return (self.m_hi - self.m_lo) * torch.exp(-(self.a_m**2) * sq_norm(x)) + self.m_lo
+        w = (self.m_hi - self.m_lo) * torch.exp(-(self.a_m**2) * sq_norm(x)) + self.m_lo
+        return w if self.m_goal == 0 else w + self.m_goal * torch.exp(-sq_norm(x) / self.r_goal**2)
 
     def gradient(self, x: Tensor) -> Tensor:
         e = (self.m_hi - self.m_lo) * torch.exp(-(self.a_m**2) * sq_norm(x, keepdim=True))
-        return -2 * self.a_m**2 * e * x
+        g = -2 * self.a_m**2 * e * x
+        if self.m_goal == 0:
+            return g
+        return g - 2 / self.r_goal**2 * self.m_goal * torch.exp(-sq_norm(x, keepdim=True) / self.r_goal**2) * x
 
 
 class SwitchWeight(Potential):
@@ -173,16 +184,18 @@ class AttractorPotential(Potential):
     and the priority weight w of eq. 125 (``RBFWeight``).
 
     Radial, so psi(x) = int_0^|x| w(s) k tanh(a s) ds is a true potential (eq. 115-117); its value is
-    computed by 64-point Gauss-Legendre quadrature. |d psi| <= k max(m_hi, m_lo): a finite potential
-    (Def. 4.3). Paper Sec. 10.3.1: k = 5, a = 10, m_hi = 2, m_lo = 0.3, a_m = 0.75.
+    computed by 64-point Gauss-Legendre quadrature (on [0, 6 r_goal] and beyond separately with a goal term).
+    |d psi| <= k (max(m_hi, m_lo) + m_goal): a finite potential (Def. 4.3). Paper Sec. 10.3.1: k = 5, a = 10,
+    m_hi = 2, m_lo = 0.3, a_m = 0.75 (and m_goal = 0).
     """
 
     learnable = ("k",)  # attractor gain (eq. 124); see torchfabrics.parameters
 
-    def __init__(self, k: float = 5.0, a: float = 10.0, m_hi: float = 2.0, m_lo: float = 0.3, a_m: float = 0.75):
+    def __init__(self, k: float = 5.0, a: float = 10.0, m_hi: float = 2.0, m_lo: float = 0.3, a_m: float = 0.75,
+                 m_goal: float = 0.0, r_goal: float = 0.05):  # fmt: skip
         super().__init__()
         self.k, self.a = check_positive(k, "k"), check_positive(a, "a")
-        self.weight = RBFWeight(m_hi, m_lo, a_m)
+        self.weight = RBFWeight(m_hi, m_lo, a_m, m_goal, r_goal)
 
     def _radial(self, s: Tensor) -> Tensor:
         """d psi / d|x| at radius s."""
@@ -190,10 +203,17 @@ class AttractorPotential(Potential):
 
     def forward(self, x: Tensor) -> Tensor:
         s = norm(x)  # (B,)
-        nodes = torch.as_tensor(_NODES, dtype=x.dtype, device=x.device)
-        weights = torch.as_tensor(_WEIGHTS, dtype=x.dtype, device=x.device)
-        t = 0.5 * s[:, None] * (nodes + 1)  # (B, 64) nodes on [0, s]
-        return 0.5 * s * (self._radial(t) * weights).sum(-1)
+        if self.weight.m_goal == 0:
+            return self._integral(torch.zeros_like(s), s)
+        knot = torch.clamp_max(s, 6 * self.weight.r_goal)  # the goal term on its own piece (beyond: < 3e-16 of it)
+        return self._integral(torch.zeros_like(s), knot) + self._integral(knot, s)
+
+    def _integral(self, lo: Tensor, hi: Tensor) -> Tensor:
+        """int_lo^hi d psi / d|x| ds (B,) by 64-point Gauss-Legendre."""
+        nodes = torch.as_tensor(_NODES, dtype=lo.dtype, device=lo.device)
+        weights = torch.as_tensor(_WEIGHTS, dtype=lo.dtype, device=lo.device)
+        t = lo[:, None] + 0.5 * (hi - lo)[:, None] * (nodes + 1)  # (B, 64) nodes on [lo, hi]
+        return 0.5 * (hi - lo) * (self._radial(t) * weights).sum(-1)
 
     def gradient(self, x: Tensor) -> Tensor:
         s = norm(x, keepdim=True)
@@ -208,13 +228,16 @@ def attractor(
     m_hi: float = 2.0,
     m_lo: float = 0.3,
     a_m: float = 0.75,
+    m_goal: float = 0.0,
+    r_goal: float = 0.05,
 ) -> tuple[Leaf, Forcing]:
-    """The attractor's metric leaf (Le = 1/2 w |xd|^2) and its forcing term on ``map``, sharing it.
+    """The attractor's metric leaf (Le = 1/2 w |xd|^2) and its forcing term on ``map``, sharing it (w:
+    ``RBFWeight``).
 
     Add the leaf to the fabric's leaves and the forcing to its forcing: Sec. 9.3 adds the attractor's
     energy to the system energy. Defaults: paper Sec. 10.3.1.
     """
-    potential = AttractorPotential(k, a, m_hi, m_lo, a_m)
+    potential = AttractorPotential(k, a, m_hi, m_lo, a_m, m_goal, r_goal)
     return Leaf(map, Isotropic(potential.weight)), Forcing(map, potential)
 
 
