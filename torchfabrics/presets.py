@@ -248,7 +248,8 @@ def goal_weight(robot: Robot, orientation: float | None = None) -> float:
     """The factor on the attractors' weight at the goal that ``reaching_fabric`` gives ``robot``:
     (``REFERENCE_LEVER`` / ``lever_arm(robot, orientation)``)^2 in [1, ``MAX_GOAL_WEIGHT``], the reference being the
     Panda's position lever arm (the Panda's and the UR5-like arm's position factor: 1; the Panda's with orientation:
-    13.4). The extra weight acts only within about ``goal_radius`` (5 cm x size) of the goal.
+    13.4). The extra weight is a Gaussian bump of width ``goal_radius`` (5 cm x size) about the goal: below 1 % of
+    itself beyond 2.2 widths.
 
     Why: near the goal the damping (beta ~ 6.5) makes the motion overdamped, and along the task's weakest direction,
     of lever arm sigma (m/rad), it closes the error at a rate ~ sigma^2 k a / (beta m_q), m_q the joint-space mass
@@ -258,9 +259,9 @@ def goal_weight(robot: Robot, orientation: float | None = None) -> float:
     larger, so the weakest direction closes about f times faster (the attractor's potential is weighted by its
     metric, Sec. 9.3: its acceleration stays the same); (lever ratio)^2 brings the weakest twentieth of the poses
     near ready to the rate of the Panda's position. Any factor keeps the fabric a fabric (another radial weight of
-    the attractor's leaf and potential), so the guarantees are unchanged; beyond ``goal_radius`` nothing changes
-    (the same weight everywhere on the way: the harness's clearances stay, bench/bench_reaching.py and the README's
-    "Your robot")."""
+    the attractor's leaf and potential), so the guarantees are unchanged; away from the goal the weight is eq. 125's
+    (the approach as before: the harness's clearances stay, bench/bench_reaching.py and the README's "Your
+    robot")."""
     return min(MAX_GOAL_WEIGHT, max(1.0, (REFERENCE_LEVER / lever_arm(robot, orientation)) ** 2))
 
 
@@ -292,11 +293,11 @@ def reaching_fabric(
     guarantee harness's actions: 1.005 and 1.002 integration steps per step on the Panda and the UR5-like arm with
     semi-implicit Euler, 1.000 with rk4; explicit Euler 1.4-1.5). ``weight`` (default ``goal_weight(robot)``, with
     ``orientation`` its rotation too: 1.0 for the Panda's and the UR5-like arm's position) multiplies the attractors'
-    weight at the goal (m_hi; within about ``goal_radius`` of it: ``RBFWeight``'s m_goal = (weight - 1) m_hi), so
-    that a task with short lever arms near the ready pose still converges in seconds while the approach, and what
-    the barriers weigh against it there, stay as they are. The maps
-    default to ``robot.collision_points()`` (shared by both sphere groups) and ``robot.end_effector()``; pass them to
-    share them with a caller that measures the same points.
+    weight at the goal (m_hi; a Gaussian bump of width ``goal_radius``: ``RBFWeight``'s m_goal = (weight - 1) m_hi;
+    >= 1), so that a task with short lever arms near the ready pose still converges in seconds while the approach,
+    and what the barriers weigh against it there, stay as they are. The maps default to ``robot.collision_points()``
+    (shared by both sphere groups) and ``robot.end_effector()``; pass them to share them with a caller that
+    measures the same points.
     """
     if (obstacles or self_collision) and robot.spheres is None:
         raise ValueError(
@@ -306,6 +307,8 @@ def reaching_fabric(
     c = config.scaled(size_scale(robot) if scale is None else scale)
     length = config.orientation_length if orientation else None
     factor = goal_weight(robot, length) if weight is None else check_positive(weight, "weight")
+    if factor < 1:
+        raise ValueError(f"weight must be >= 1 (the attractors' weight at the goal is m_hi x weight); got {weight!r}")
     weights = {"a": c.attractor_sharpness, "m_hi": c.attractor_near_weight, "m_lo": c.attractor_far_weight}
     weights |= {"a_m": c.attractor_weight_rate, "r_goal": c.goal_radius}
     weights["m_goal"] = 0.0 if factor <= 1 else (factor - 1) * c.attractor_near_weight  # at the goal: m_hi x factor
