@@ -3,10 +3,10 @@
 Per robot: 10 targets (the TCP at ready + U(-0.5, 0.5) rad per joint, 0.2 rad inside the limits) reached from the
 ready pose at rest, a ball (radius 6 cm x size) 10-14 cm x size off the middle of the straight TCP path (2 cm or
 more clear of the start and the target pose; left out where no draw is), ``reaching_fabric(robot)``, semi-implicit
-safe steps of ``SAFE_DT``, float64. Reported: the goal weight (``presets.goal_weight``), the TCP error at 4 and 8 s
+safe steps of ``SAFE_DT``, float64. Reported: the sphere fit (time, spheres, self pairs, the fraction of fresh surface
+samples outside them: ``collision.coverage``), the goal weight (``presets.goal_weight``), the TCP error at 4 and 8 s
 (median / max, mm), the targets within 1 mm at 8 s, the balls placed and the smallest clearance of the link spheres
-to them; each with the
-default goal weight and with weight 1 (the near-goal weight sized by reach alone, as before).
+to them; each with the default goal weight and with weight 1 (the near-goal weight sized by reach alone, as before).
 ``--orientation``: also with the orientation attractor (the target configuration's TCP rotation): error in mm and
 degrees, with its goal weight (``goal_weight(robot, orientation_length)``) and with weight 1.
 
@@ -35,7 +35,7 @@ DRAWS = 64  # ball positions tried per target
 BASES = {"base_link": 0.08, "torso_lift_link": 0.08}  # the mobile bases' sphere-fit margins (MARGIN elsewhere)
 
 
-def test_robots() -> dict[str, tuple[Robot, float]]:
+def robots() -> dict[str, tuple[Robot, float]]:
     """The shipped robots and those of ``tests/data`` (spheres fitted here): name -> (robot, fit seconds)."""
     iiwa = DATA / "iiwa_like_description"
     loads = {
@@ -46,13 +46,13 @@ def test_robots() -> dict[str, tuple[Robot, float]]:
         "mobile_head_like (head held)": (DATA / "mobile_head_like.urdf",
                                          {"end_link": "gripper_link", "root_link": "base_link", "hold": HEAD}, BASES),
     }  # fmt: skip
-    robots = {"Panda (shipped)": (load_panda(), 0.0), "UR5-like (shipped)": (load_ur5_like(), 0.0)}
+    out = {"Panda (shipped)": (load_panda(), 0.0), "UR5-like (shipped)": (load_ur5_like(), 0.0)}
     for name, (path, options, margin) in loads.items():
         robot = load_urdf(path, **options)
         start = time.perf_counter()
         spheres = fit_collision_spheres(robot, margin=margin)
-        robots[name] = (robot.with_spheres(spheres), time.perf_counter() - start)
-    return robots
+        out[name] = (robot.with_spheres(spheres), time.perf_counter() - start)
+    return out
 
 
 def case(robot: Robot, n: int = 10, seed: int = 0):
@@ -115,7 +115,8 @@ def main(argv=None) -> None:
           f"TCP error {t / 2:g} s median / max mm | {t:g} s median / max mm | within 1 mm at {t:g} s | balls | "
           "smallest clearance mm |")  # fmt: skip
     print("|---|---:|---:|---:|---:|---:|---|---:|---:|---:|---:|---:|")
-    for name, (robot, fit) in test_robots().items():
+    arms = robots()
+    for name, (robot, fit) in arms.items():
         w = goal_weight(robot)
         covered = "—"  # a robot without link geometry (the Panda's spheres were fitted to its meshes' samples)
         if robot.geometry:
@@ -136,7 +137,7 @@ def main(argv=None) -> None:
             "within 2 mm and 1 deg | smallest clearance mm |"
         )
         print("|---|---:|---|---:|---:|---:|---:|")
-        for name, (robot, _) in test_robots().items():
+        for name, (robot, _) in arms.items():
             w = goal_weight(robot, ReachingFabric().orientation_length)
             for label, weight in (("default", None), ("1 (reach only)", 1.0)):
                 r = reach(robot, weight, args.seconds, orientation=True)
