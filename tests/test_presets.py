@@ -147,7 +147,8 @@ IIWA = DATA / "iiwa_like_description"
 
 def iiwa_like(spheres: bool = True) -> Robot:
     """The 7-dof iiwa-like arm of tests/data (ready: all zeros, straight up: a singular pose) with its shipped 65
-    spheres."""
+    spheres (its meshes need the mesh extra, as in the iiwa-like tests elsewhere)."""
+    pytest.importorskip("trimesh")
     options = {"end_link": "tool", "package_dirs": {"iiwa_like_description": IIWA}}
     return load_urdf(IIWA / "urdf" / "iiwa_like.urdf", spheres=IIWA / "spheres_65.yaml" if spheres else None, **options)
 
