@@ -261,7 +261,7 @@ def test_bad_constants_raise_naming_the_field():
         (lambda: ReachingFabric().scaled(-1.0), "scale"),
         (lambda: ReachingFabric(capacity=0), "capacity"),
         (lambda: ReachingFabric(activation=None, capacity=8), "capacity needs an activation distance"),
-        (lambda: ReachingFabric(goal_radius=0.0), "goal_radius"),
+        (lambda: ReachingFabric(goal_weight_radius=0.0), "goal_weight_radius"),
         (lambda: reaching_fabric(load_ur5_like(), weight=0.5), r"weight must be >= 1 .* got 0.5"),
         (lambda: reaching_fabric(load_ur5_like(), weight=float("nan")), "weight"),
         (lambda: planar_arm_fabric(PlanarArm((1.0, 1.0))), "ready"),

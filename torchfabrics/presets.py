@@ -12,7 +12,6 @@ build their fabrics here from their configs' same-named fields; examples, benchm
 from __future__ import annotations
 
 import dataclasses
-import math
 from dataclasses import dataclass
 
 import torch
@@ -110,7 +109,7 @@ class ReachingFabric:
     attractor_near_weight: float = 2.0  # m_hi of eq. 125 (at the goal)
     attractor_far_weight: float = 0.3  # m_lo of eq. 125 (far from it)
     attractor_weight_rate: float = 0.75  # a_m of eq. 125 (1/m)
-    goal_radius: float = 0.05  # m: the goal weight's extra weight acts within about this of the goal (``goal_weight``)
+    goal_weight_radius: float = 0.05  # m: the width of ``goal_weight``'s extra weight about the goal
     orientation_gain: float = 10.0  # k of the orientation attractor (m/s^2), with ``orientation=True``
     orientation_length: float = 0.1  # m: its points' distance from the TCP along the TCP's x and y axes
     barrier_lam: float = 0.01
@@ -131,7 +130,8 @@ class ReachingFabric:
             if self.activation is None:
                 raise ValueError("capacity needs an activation distance (the slots beyond it are the ones left out)")
         positive = ("base_inertia", "posture_weight", "attractor_gain", "attractor_sharpness", "attractor_near_weight")
-        positive += ("attractor_weight_rate", "goal_radius", "orientation_gain", "orientation_length", "barrier_lam")
+        positive += ("attractor_weight_rate", "goal_weight_radius", "orientation_gain", "orientation_length")
+        positive += ("barrier_lam",)
         _check(self, (*positive, "damping_minimum", "damping_rate", "speed"))
         _check(self, ("attractor_far_weight", "damping_gain", "damping_radius", "rest_barrier"), allow_zero=True)
 
@@ -147,7 +147,7 @@ class ReachingFabric:
             attractor_near_weight=self.attractor_near_weight / s**2,
             attractor_far_weight=self.attractor_far_weight / s**2,
             attractor_weight_rate=self.attractor_weight_rate / s,
-            goal_radius=self.goal_radius * s,
+            goal_weight_radius=self.goal_weight_radius * s,
             orientation_gain=self.orientation_gain * s,
             orientation_length=self.orientation_length * s,
             damping_rate=self.damping_rate / s,
@@ -227,10 +227,8 @@ def lever_arm(robot: Robot, orientation: float | None = None, poses: int = 256, 
     0.056 (with orientation 0.1); a 7-dof arm whose ready pose stands straight up (singular): 0.008."""
     g = torch.Generator().manual_seed(0)
     ready, s = robot.ready, size_scale(robot)
-    lower = torch.where(torch.isfinite(robot.lower), robot.lower, ready - math.pi)
-    upper = torch.where(torch.isfinite(robot.upper), robot.upper, ready + math.pi)
     q = ready + 0.5 * (2 * torch.rand(poses, robot.n, generator=g, dtype=ready.dtype) - 1)
-    q = torch.minimum(torch.maximum(q, lower), upper)
+    q = torch.minimum(torch.maximum(q, robot.lower), robot.upper)  # continuous joints: infinite limits
     if orientation is None:
         task = robot.end_effector()
     else:
@@ -248,8 +246,8 @@ def goal_weight(robot: Robot, orientation: float | None = None) -> float:
     """The factor on the attractors' weight at the goal that ``reaching_fabric`` gives ``robot``:
     (``REFERENCE_LEVER`` / ``lever_arm(robot, orientation)``)^2 in [1, ``MAX_GOAL_WEIGHT``], the reference being the
     Panda's position lever arm (the Panda's and the UR5-like arm's position factor: 1; the Panda's with orientation:
-    13.4). The extra weight is a Gaussian bump of width ``goal_radius`` (5 cm x size) about the goal: below 1 % of
-    itself beyond 2.2 widths.
+    13.4). The extra weight is a Gaussian bump of width ``goal_weight_radius`` (5 cm x size) about the goal: below
+    1 % of itself beyond 2.2 widths.
 
     Why: near the goal the damping (beta ~ 6.5) makes the motion overdamped, and along the task's weakest direction,
     of lever arm sigma (m/rad), it closes the error at a rate ~ sigma^2 k a / (beta m_q), m_q the joint-space mass
@@ -293,8 +291,8 @@ def reaching_fabric(
     guarantee harness's actions: 1.005 and 1.002 integration steps per step on the Panda and the UR5-like arm with
     semi-implicit Euler, 1.000 with rk4; explicit Euler 1.4-1.5). ``weight`` (default ``goal_weight(robot)``, with
     ``orientation`` its rotation too: 1.0 for the Panda's and the UR5-like arm's position) multiplies the attractors'
-    weight at the goal (m_hi; a Gaussian bump of width ``goal_radius``: ``RBFWeight``'s m_goal = (weight - 1) m_hi;
-    >= 1), so that a task with short lever arms near the ready pose still converges in seconds while the approach,
+    weight at the goal (m_hi; a Gaussian bump of width ``goal_weight_radius``: ``RBFWeight``'s m_goal = (weight - 1)
+    m_hi; >= 1), so that a task with short lever arms near the ready pose still converges in seconds while the approach,
     and what the barriers weigh against it there, stay as they are. The maps default to ``robot.collision_points()``
     (shared by both sphere groups) and ``robot.end_effector()``; pass them to share them with a caller that
     measures the same points.
@@ -310,8 +308,8 @@ def reaching_fabric(
     if factor < 1:
         raise ValueError(f"weight must be >= 1 (the attractors' weight at the goal is m_hi x weight); got {weight!r}")
     weights = {"a": c.attractor_sharpness, "m_hi": c.attractor_near_weight, "m_lo": c.attractor_far_weight}
-    weights |= {"a_m": c.attractor_weight_rate, "r_goal": c.goal_radius}
-    weights["m_goal"] = 0.0 if factor <= 1 else (factor - 1) * c.attractor_near_weight  # at the goal: m_hi x factor
+    weights |= {"a_m": c.attractor_weight_rate, "r_goal": c.goal_weight_radius}
+    weights["m_goal"] = (factor - 1) * c.attractor_near_weight  # at the goal: m_hi x factor (1: eq. 125)
     goal = GoalOffset() @ (robot.end_effector() if end_effector is None else end_effector)
     leaf, forcing = attractor(goal, k=c.attractor_gain, **weights)
     barrier = {"lam": c.barrier_lam, "rest": rest(c.rest_barrier)}  # the sphere groups' (the limits' rest too)
