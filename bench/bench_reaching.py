@@ -8,9 +8,11 @@ samples outside them: ``collision.coverage``), the goal weight (``presets.goal_w
 (median / max, mm), the targets within 1 mm at 8 s, the balls placed and the smallest clearance of the link spheres
 to them; each with the default goal weight and with weight 1 (the near-goal weight sized by reach alone, as before).
 ``--orientation``: also with the orientation attractor (the target configuration's TCP rotation): error in mm and
-degrees, with its goal weight (``goal_weight(robot, orientation_length)``) and with weight 1.
+degrees, with its goal weight (``goal_weight(robot, orientation_length)``) and with weight 1. ``--harness``: the
+guarantee harness (``envs.harness.stress``, 128 Reach-v0 envs x 200 steps of uniform, bang-bang and adversarial
+actions) on the arms with the largest goal weights, the true body measured too (``envs.surfaces.LinkSurfaces``).
 
-    python -m bench.bench_reaching [--seconds 8] [--orientation]
+    python -m bench.bench_reaching [--seconds 8] [--orientation] [--harness]
 """
 
 from __future__ import annotations
@@ -108,6 +110,7 @@ def main(argv=None) -> None:
     parser = argparse.ArgumentParser(description="reaching on every test robot: the TCP's error at the end")
     parser.add_argument("--seconds", type=float, default=8.0, help="how long each reach runs")
     parser.add_argument("--orientation", action="store_true", help="also with the orientation attractor")
+    parser.add_argument("--harness", action="store_true", help="also the guarantee harness on two arms")
     args = parser.parse_args(argv)
     torch.set_num_threads(1)
     t = args.seconds
@@ -144,6 +147,37 @@ def main(argv=None) -> None:
                 cells = [f"{r['median8']:.2f} / {r['max8']:.2f}", f"{r['degrees']:.2f}", f"{r['posed']}/10",
                          f"{r['clearance']:.1f}"]  # fmt: skip
                 print(f"| {name} | {w:.1f} | {label} | " + " | ".join(cells) + " |", flush=True)
+
+    if args.harness:
+        harness()
+
+
+def harness(envs: int = 128, steps: int = 200) -> None:
+    """The guarantee harness on Reach-v0 with the iiwa-like arm (its shipped 65 spheres) and mobile_head_like."""
+    from torchfabrics.envs import ReachVectorEnv
+    from torchfabrics.envs.harness import stress
+    from torchfabrics.envs.policies import mixed
+    from torchfabrics.envs.surfaces import LinkSurfaces
+
+    iiwa = DATA / "iiwa_like_description"
+    arms = {
+        "iiwa_like (65 spheres)": {"urdf": str(iiwa / "urdf" / "iiwa_like.urdf"), "end_link": "tool",
+                                   "spheres": str(iiwa / "spheres_65.yaml"),
+                                   "package_dirs": {"iiwa_like_description": iiwa}},
+        "mobile_head_like (head held)": {"urdf": str(DATA / "mobile_head_like.urdf"), "end_link": "gripper_link",
+                                         "root_link": "base_link", "hold": HEAD},
+    }  # fmt: skip
+    print("\n| Reach-v0 arm | goal weight | env steps | violations / raises | min clearance mm | min limit margin | "
+          "true body: violations, min clearance mm (capped at 50) | time s |")  # fmt: skip
+    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    for name, options in arms.items():
+        start = time.perf_counter()
+        env = ReachVectorEnv(num_envs=envs, **options)
+        r = stress(env, mixed(envs, seed=1), steps, seed=3, surfaces=LinkSurfaces.of(env.task))
+        cells = [name, f"{goal_weight(env.task.robot):.0f}", f"{r.steps:,}", f"{r.violations} / {r.raises}",
+                 f"{1e3 * r.min_clearance:.1f}", f"{r.min_limit_margin:.3f}",
+                 f"{r.surface_violations}, {1e3 * r.min_surface_clearance:.1f}", f"{time.perf_counter() - start:.0f}"]
+        print("| " + " | ".join(cells) + " |", flush=True)
 
 
 if __name__ == "__main__":

@@ -170,3 +170,23 @@ def test_bad_robot_arguments_raise_naming_them():
     ]:
         with pytest.raises(error, match=message):
             ReachEnv(**bad)
+
+
+def test_an_arm_with_a_large_goal_weight_keeps_the_guarantee_on_its_true_body():
+    """Reach-v0 on the straight-up iiwa-like arm (its shipped 65 spheres; ``presets.goal_weight`` 720: the attractor
+    weighs hundreds of times more near the goal) under the guarantee harness's uniform, bang-bang and adversarial
+    actions: no violation, no raise, and the true body (samples of its link meshes against the exact spheres) never
+    touches an obstacle (measured: 6,400 env steps, 0 / 0 / 0)."""
+    pytest.importorskip("trimesh")
+    from torchfabrics.envs.surfaces import LinkSurfaces
+    from torchfabrics.presets import goal_weight
+
+    folder = IIWA.parent.parent
+    env = ReachVectorEnv(num_envs=64, urdf=str(IIWA), end_link="tool", spheres=str(folder / "spheres_65.yaml"),
+                         package_dirs={"iiwa_like_description": folder})  # fmt: skip
+    assert goal_weight(env.task.robot) > 100
+    result = stress(env, mixed(64, seed=1), 100, seed=3, surfaces=LinkSurfaces.of(env.task))
+    assert result.steps == 6400 and result.violations == 0 and result.raises == 0
+    assert result.surface_violations == 0 and result.min_surface_clearance > 0 and result.min_limit_margin > 0
+    print(f"clearance {result.min_clearance * 1e3:.1f} mm, true body {result.min_surface_clearance * 1e3:.1f} mm, "
+          f"limit margin {result.min_limit_margin:.3f}")
